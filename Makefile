@@ -1,0 +1,54 @@
+# sunkit: two commands do all the set-up on a fresh machine: `make demo` and `make test`.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+LOCK_HASH := $(shell sha256sum environment.lock | cut -c1-16)
+STAMP := $(VENV)/.stamp-$(LOCK_HASH)
+PY := $(VENV)/bin/python
+DEB_LIBS := libusb-1.0-0 libgl1 libgomp1
+# test workers: 2 cores here
+PYTEST_WORKERS ?= 2
+
+.PHONY: all demo test lab lint sysdeps venv clean bench
+
+all: test
+
+sysdeps:
+	@missing=""; for p in $(DEB_LIBS); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = "0" ]; then \
+	    echo "installing Debian libraries for open3d:$$missing"; \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing) >/dev/null || exit 1; \
+	  else \
+	    echo "open3d needs Debian libraries:$$missing. Run: sudo apt-get install -y$$missing"; exit 1; \
+	  fi; \
+	fi
+
+$(STAMP): environment.lock pyproject.toml
+	@$(MAKE) -s sysdeps
+	@if [ ! -x $(PY) ]; then $(PYTHON) -m venv $(VENV); fi
+	@rm -f $(VENV)/.stamp-*
+	$(PY) -m pip install -q -r environment.lock
+	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	@touch $(STAMP)
+
+venv: $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/sunkit demo --out runs/demo
+
+test: $(STAMP)
+	$(VENV)/bin/ruff check sunkit tests benchmarks
+	$(VENV)/bin/python -m pytest -n $(PYTEST_WORKERS) -q tests
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check sunkit tests benchmarks
+
+lab: $(STAMP)
+	$(VENV)/bin/jupyter lab notebooks/
+
+bench: $(STAMP)
+	$(VENV)/bin/python benchmarks/run_all.py
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

@@ -1,0 +1,62 @@
+"""``make demo``: the main job end to end on the embedded demo card.
+
+1. the demo dataset (regenerated from ``data_manifests/demo.yaml`` when missing, checksum verified);
+2. segmentation masks from the shipped MBLA-YOLO weights (label polygons when no weights are shipped,
+   said so in the summary: nothing is faked);
+3. point-cloud measurement of every capture and dual-view fusion per plant;
+4. agreement with the manual reference measurements (metrics.csv, report.html).
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from sunkit.datasets import build_dataset, load_card, verify_dataset
+from sunkit.errors import ValidationError
+
+__all__ = ["run_demo", "default_weights_path"]
+
+log = logging.getLogger(__name__)
+
+
+def default_weights_path() -> Path:
+    """Where the shipped weights live (``sunkit/weights/mbla-yolo.pt``)."""
+    return Path(__file__).resolve().parent / "weights" / "mbla-yolo.pt"
+
+
+def run_demo(out_dir: str | Path, *, data_dir: str | Path = "data/demo", progress: bool = True) -> str:
+    """Run the demo and return a short human-readable summary (where the files are, key numbers)."""
+    from sunkit.batch import run_measure
+    from sunkit.stats import evaluate_run
+
+    out_dir, data_dir = Path(out_dir), Path(data_dir)
+    card = load_card("demo")
+    lines = []
+    if (data_dir / "samples.csv").is_file():
+        try:
+            verify_dataset(data_dir, card)
+            lines.append(f"dataset   {data_dir} (verified against {Path(card.source).name})")
+        except ValidationError as e:
+            raise ValidationError(f"{e}; delete {data_dir} to regenerate it") from None
+    else:
+        build_dataset(card, data_dir, progress=progress)
+        lines.append(f"dataset   {data_dir} (generated from {Path(card.source).name}, verified)")
+    weights = default_weights_path()
+    masks = "model" if weights.is_file() else "labels"
+    if masks == "labels":
+        lines.append(f"masks     label polygons (no shipped weights at {weights})")
+    else:
+        lines.append(f"masks     MBLA-YOLO ({weights.name})")
+    views, plants = run_measure(
+        data_dir / "samples.csv", out_dir, masks=masks, weights=weights if masks == "model" else None,
+        fuse="mean", progress=progress,
+    )
+    n_failed = int((views["status"] != "ok").sum())
+    lines.append(f"measured  {len(views)} captures ({n_failed} failed), {len(plants)} plants")
+    metrics = evaluate_run(out_dir / "plants.csv", data_dir / "measurements.csv", out_dir,
+                           truth_csv=data_dir / "truth.csv")
+    for r in metrics[metrics["interval"] == "overall"].itertuples():
+        lines.append(f"{r.trait:9s} n={r.n}  MAE={r.mae:.2f} mm  MAPE={r.mape:.2f} %  R2={r.r2:.3f}")
+    lines.append(f"files     {out_dir}/views.csv plants.csv metrics.csv report.html")
+    return "\n".join(lines)
