@@ -73,7 +73,7 @@ def load_card(name_or_path: str | Path) -> DatasetCard:
         description=str(raw["description"]),
         generator=dict(raw["generator"]),
         files=None if raw.get("files") is None else int(raw["files"]),
-        samples_sha256=raw.get("samples_sha256"),
+        samples_sha256=None if raw.get("samples_sha256") is None else str(raw["samples_sha256"]),
         source=str(p),
     )
 
@@ -121,7 +121,8 @@ def build_dataset(card: DatasetCard | str | Path, out_dir: str | Path, *, progre
 
     if not isinstance(card, DatasetCard):
         card = load_card(card)
-    out = Path(generate_dataset(out_dir, progress=progress, **card.generator))
+    generate_dataset(out_dir, progress=progress, **card.generator)  # returns out_dir / "samples.csv"
+    out = Path(out_dir)
     if verify:
         verify_dataset(out, card)
     return out
