@@ -111,3 +111,30 @@ def test_polygons_from_mask_drops_tiny_fragments():
     m[5:20, 5:20] = True
     m[25, 25] = True
     assert len(polygons_from_mask(m, min_area_px=4.0)) == 1
+
+
+def _inside_even_odd(px, py, poly):
+    """Brute-force even-odd point-in-polygon for reference."""
+    inside = np.zeros(px.shape, bool)
+    n = len(poly)
+    for i in range(n):
+        x0, y0 = poly[i]
+        x1, y1 = poly[(i + 1) % n]
+        if y0 == y1:
+            continue
+        crosses = ((y0 <= py) & (py < y1)) | ((y1 <= py) & (py < y0))
+        xs = x0 + (py - y0) * (x1 - x0) / (y1 - y0)
+        inside ^= crosses & (px < xs)
+    return inside
+
+
+def test_rasterize_polygons_matches_pixel_centre_rule():
+    from sunkit.io import rasterize_polygons
+
+    rng = np.random.default_rng(3)
+    t = np.sort(rng.uniform(0, 2 * np.pi, 40))
+    r = rng.uniform(8, 20, 40)
+    poly = np.c_[25.3 + r * np.cos(t), 21.7 + r * np.sin(t)]
+    yy, xx = np.mgrid[:45, :50]
+    ref = _inside_even_odd(xx + 0.5, yy + 0.5, poly)
+    assert np.array_equal(rasterize_polygons([poly], 45, 50), ref)

@@ -173,11 +173,19 @@ def rasterize_polygons(polygons_px: list[np.ndarray], height: int, width: int) -
     mask = np.zeros((height, width), dtype=bool)
     for p in polygons_px:
         p = np.asarray(p, dtype=np.float64)
-        if len(p) < 3:
+        if len(p) < 3 or not np.all(np.isfinite(p)):
             continue
-        acc = np.zeros((height, width + 1), dtype=np.int32)
-        _scanline_fill(p, height, width, acc)
-        mask |= np.cumsum(acc[:, :width], axis=1) > 0
+        # work inside the polygon's bounding box only (pixel centres strictly inside it)
+        r0 = int(np.clip(np.floor(p[:, 1].min()), 0, height))
+        r1 = int(np.clip(np.ceil(p[:, 1].max()) + 1, 0, height))
+        c0 = int(np.clip(np.floor(p[:, 0].min()), 0, width))
+        c1 = int(np.clip(np.ceil(p[:, 0].max()) + 1, 0, width))
+        if r1 <= r0 or c1 <= c0:
+            continue
+        h, w = r1 - r0, c1 - c0
+        acc = np.zeros((h, w + 1), dtype=np.int32)
+        _scanline_fill(p - np.array([c0, r0], dtype=np.float64), h, w, acc)
+        mask[r0:r1, c0:c1] |= np.cumsum(acc[:, :w], axis=1) > 0
     return mask
 
 

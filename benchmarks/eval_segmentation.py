@@ -1,0 +1,223 @@
+"""Segmentation quality and end-to-end measurement error of a weights file on a dataset folder.
+
+Usage::
+
+    .venv/bin/python benchmarks/eval_segmentation.py [DATA_DIR] [--weights PT] [--out DIR]
+        [--imgsz N] [--conf 0.25] [--workers 1] [--limit N] [--no-oracle] [--no-e2e] [--card NAME]
+
+``DATA_DIR`` defaults to ``data/benchmark`` (the ``benchmark`` card), ``--weights`` to the shipped
+``sunkit/weights/mbla-yolo.pt``. Steps, each written under ``--out`` (default ``runs/eval_segmentation``):
+
+1. ``seg_metrics.json``: box and mask P, R, mAP50, mAP50-95 per class (:func:`sunkit.seg.val.validate`
+   on every labelled capture, reference procedure: masks at 1/4 of the letterboxed input);
+2. ``segment/``: ``sunkit segment`` (:func:`sunkit.seg.predict.segment_samples`: masks at the original
+   resolution, YOLO-seg polygons with confidence);
+3. ``measure_model/``: ``sunkit measure --masks labels`` on the predicted labels
+   (:func:`sunkit.batch.run_measure`), then ``eval_model/`` (:func:`sunkit.stats.evaluate_run` against
+   ``measurements.csv`` and, when present, ``truth.csv``);
+4. unless ``--no-oracle``: the same measurement from the ground-truth labels (``measure_oracle/``,
+   ``eval_oracle/``), which separates segmentation error from geometry error;
+5. ``summary.json``: the headline numbers and the issue-6 targets (mask mAP50 >= 0.95 disc surface,
+   >= 0.90 disc edge; diameter MAPE <= 1.5 %, thickness MAPE <= 7 % vs truth with model masks).
+
+``--model-card MD`` then writes the model card (``benchmarks/write_model_card.py``) from the weights and
+this summary, so the shipped card is one command::
+
+    .venv/bin/python benchmarks/eval_segmentation.py data/benchmark --model-card sunkit/weights/MODEL_CARD.md
+
+``--limit N`` keeps the first N plants (all their views) for a quick check; ``--card`` verifies the
+folder against a dataset card first.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGETS = {"mask_map50_disc_surface": 0.95, "mask_map50_disc_edge": 0.90, "diameter_mape": 1.5, "thickness_mape": 7.0}
+
+
+def _subset(data: Path, out: Path, limit: int | None) -> Path:
+    """The manifest to use: the folder's own, or the first ``limit`` plants written under ``out``."""
+    csv = data / "samples.csv"
+    if limit is None:
+        return csv
+    from sunkit.io import read_samples, write_samples
+
+    df = read_samples(csv)
+    keep = list(dict.fromkeys(df["plant_id"]))[:limit]
+    sub = out / "subset"
+    sub.mkdir(parents=True, exist_ok=True)
+    write_samples(df[df["plant_id"].isin(keep)], sub / "samples.csv")
+    return sub / "samples.csv"
+
+
+def _full_res_iou(pred_csv: Path, gt_csv: Path) -> dict:
+    """Mean IoU per class and view of the written prediction polygons vs the GT labels, at full resolution."""
+    import numpy as np
+
+    from sunkit.io import CLASS_NAMES, rasterize_labels, read_intrinsics, read_labels, read_samples
+
+    pred = read_samples(pred_csv).set_index(["plant_id", "view"])
+    gt = read_samples(gt_csv)
+    ious: dict = {}
+    for r in gt.itertuples(index=False):
+        if not r.labels or (r.plant_id, r.view) not in pred.index:
+            continue
+        plabels = pred.loc[(r.plant_id, r.view), "labels"]
+        intr = read_intrinsics(r.intrinsics)
+        g = rasterize_labels(read_labels(r.labels), intr.height, intr.width)
+        q = rasterize_labels(read_labels(plabels), intr.height, intr.width) if plabels else np.zeros_like(g)
+        for c, name in enumerate(CLASS_NAMES):
+            if g[c].any():
+                iou = float((g[c] & q[c]).sum() / (g[c] | q[c]).sum())
+                ious.setdefault(f"{name}_{r.view}", []).append(iou)
+    return {k: {"mean_iou": float(np.mean(v)), "min_iou": float(np.min(v)), "n": len(v)} for k, v in sorted(ious.items())}
+
+
+def _mape(metrics_csv: Path) -> dict:
+    m = pd.read_csv(metrics_csv)
+    m = m[m["interval"] == "overall"].set_index("trait")
+    return {f"{t}_{k}": float(m.loc[t, k]) for t in ("diameter", "thickness") if t in m.index
+            for k in ("mape", "mae", "r2", "bias", "n")}
+
+
+def _measure_and_evaluate(samples_csv: Path, data: Path, out: Path, tag: str, workers: int, plant_ids) -> dict:
+    from sunkit.batch import run_measure
+    from sunkit.stats import evaluate_run
+
+    t0 = time.perf_counter()
+    views, plants = run_measure(samples_csv, out / f"measure_{tag}", masks="labels", workers=workers, progress=True)
+    res = {"measure_s": round(time.perf_counter() - t0, 1), "views": int(len(views)),
+           "views_failed": int((views["status"] != "ok").sum()) if "status" in views else None}
+    meas = data / "measurements.csv"
+    truth = data / "truth.csv"
+    if plant_ids is not None:  # restrict the references to the plants measured
+        sub = out / "subset"
+        for src, name in ((meas, "measurements.csv"), (truth, "truth.csv")):
+            if src.is_file():
+                df = pd.read_csv(src, dtype={"plant_id": str})
+                df[df["plant_id"].isin(plant_ids)].to_csv(sub / name, index=False)
+        meas, truth = sub / "measurements.csv", sub / "truth.csv"
+    ev = out / f"eval_{tag}"
+    evaluate_run(out / f"measure_{tag}" / "plants.csv", meas, ev, truth_csv=truth if truth.is_file() else None,
+                 n_boot=0, report=False)
+    res["vs_measurements"] = _mape(ev / "metrics.csv")
+    if (ev / "metrics_truth.csv").is_file():
+        res["vs_truth"] = _mape(ev / "metrics_truth.csv")
+    return res
+
+
+def main(argv: list[str] | None = None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("data", nargs="?", default=str(ROOT / "data" / "benchmark"))
+    p.add_argument("--weights", default=None, help="weights or checkpoint (default: shipped weights)")
+    p.add_argument("--out", default=str(ROOT / "runs" / "eval_segmentation"))
+    p.add_argument("--imgsz", type=int, default=None, help="inference size (default: from the weights)")
+    p.add_argument("--conf", type=float, default=0.25, help="confidence for segment (validation uses 0.001)")
+    p.add_argument("--workers", type=int, default=1, help="measurement workers")
+    p.add_argument("--limit", type=int, default=None, help="first N plants only")
+    p.add_argument("--no-oracle", action="store_true", help="skip the ground-truth-label measurement")
+    p.add_argument("--no-e2e", action="store_true", help="segmentation metrics only")
+    p.add_argument("--card", default=None, help="verify DATA against this dataset card first")
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--refine-surface", action="store_true",
+                   help="experimental: guided-filter refinement of the disc-surface masks in segment")
+    p.add_argument("--model-card", default=None, metavar="MD",
+                   help="also write a model card from the weights and this summary (benchmarks/write_model_card.py)")
+    ns = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+
+    import torch
+
+    from sunkit.seg.predict import DEFAULT_WEIGHTS, load_predictor, segment_samples
+    from sunkit.seg.val import validate
+    from sunkit.seg.weights import load_weights
+
+    torch.set_num_threads(2)
+    data, out = Path(ns.data), Path(ns.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if ns.card:
+        from sunkit.datasets import verify_dataset
+
+        print("card check:", verify_dataset(data, ns.card))
+    weights = Path(ns.weights) if ns.weights else DEFAULT_WEIGHTS
+    samples = _subset(data, out, ns.limit)
+    plant_ids = None
+    if ns.limit is not None:
+        plant_ids = set(pd.read_csv(samples, dtype={"plant_id": str})["plant_id"])
+
+    model, meta = load_weights(weights, device=ns.device)
+    imgsz = int(ns.imgsz or meta["imgsz"])
+    summary: dict = {"data": str(data.resolve()), "weights": str(weights.resolve()), "imgsz": imgsz,
+                     "conf": ns.conf, "limit": ns.limit, "refine_surface": ns.refine_surface, "variant": meta.get("variant"),
+                     "weights_epochs": meta.get("epochs"), "classes": meta.get("classes")}
+    t0 = time.perf_counter()
+    seg = validate(model, samples, split=None, imgsz=imgsz, batch=8, device=ns.device, classes=meta["classes"],
+                   progress=True)
+    summary["validate_s"] = round(time.perf_counter() - t0, 1)
+    summary["segmentation"] = seg
+    (out / "seg_metrics.json").write_text(json.dumps(seg, indent=2) + "\n")
+    print(f"segmentation on {int(seg['n_images'])} images (imgsz {imgsz}):")
+    for name in ("disc_surface", "disc_edge"):
+        if f"mask_map50_{name}" in seg:
+            print(f"  {name:13s} mask P {seg[f'mask_P_{name}']:.4f} R {seg[f'mask_R_{name}']:.4f} "
+                  f"mAP50 {seg[f'mask_map50_{name}']:.4f} mAP50-95 {seg[f'mask_map_{name}']:.4f} | "
+                  f"box mAP50 {seg[f'box_map50_{name}']:.4f}")
+
+    if not ns.no_e2e:
+        predictor = load_predictor(weights, device=ns.device, imgsz=imgsz, conf=ns.conf,
+                                   refine_classes=(0,) if ns.refine_surface else ())
+        t0 = time.perf_counter()
+        seg_csv = segment_samples(samples, out / "segment", weights=weights, predictor=predictor, progress=True)
+        summary["segment_s"] = round(time.perf_counter() - t0, 1)
+        summary["full_res_iou"] = _full_res_iou(seg_csv, samples)
+        print("mask IoU at the original resolution (predicted polygons vs GT labels):")
+        for k, v in summary["full_res_iou"].items():
+            print(f"  {k:20s} mean {v['mean_iou']:.4f}  min {v['min_iou']:.4f}  (n={v['n']})")
+        summary["model"] = _measure_and_evaluate(seg_csv, data, out, "model", ns.workers, plant_ids)
+        if not ns.no_oracle:
+            summary["oracle"] = _measure_and_evaluate(samples, data, out, "oracle", ns.workers, plant_ids)
+
+    checks = {"mask_map50_disc_surface": seg.get("mask_map50_disc_surface"),
+              "mask_map50_disc_edge": seg.get("mask_map50_disc_edge")}
+    truth = summary.get("model", {}).get("vs_truth", {})
+    checks["diameter_mape"] = truth.get("diameter_mape")
+    checks["thickness_mape"] = truth.get("thickness_mape")
+    summary["targets"] = {
+        k: {"value": v, "target": TARGETS[k],
+            "met": None if v is None else (v >= TARGETS[k] if k.startswith("mask") else v <= TARGETS[k])}
+        for k, v in checks.items()
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    print("targets (issue 6):")
+    for k, v in summary["targets"].items():
+        val = "n/a" if v["value"] is None else f"{v['value']:.4f}"
+        print(f"  {k:24s} {val:>8s}  target {'>=' if k.startswith('mask') else '<='} {v['target']}  met={v['met']}")
+    for tag in ("model", "oracle"):
+        if tag in summary:
+            for ref in ("vs_truth", "vs_measurements"):
+                if ref in summary[tag]:
+                    r = summary[tag][ref]
+                    print(f"  {tag:6s} {ref:15s} diameter MAPE {r.get('diameter_mape', float('nan')):.3f} % "
+                          f"(n={r.get('diameter_n')}), thickness MAPE {r.get('thickness_mape', float('nan')):.3f} % "
+                          f"(n={r.get('thickness_n')})")
+    print(f"wrote {out / 'summary.json'}")
+    if ns.model_card:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from write_model_card import build_card
+
+        Path(ns.model_card).write_text(build_card(weights.resolve(), json.loads((out / "summary.json").read_text())))
+        print(f"wrote {ns.model_card}")
+    return summary
+
+
+if __name__ == "__main__":
+    sys.exit(0 if main() else 1)

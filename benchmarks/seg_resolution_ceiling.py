@@ -1,0 +1,122 @@
+"""What the prototype resolution alone costs the measurement: a "perfect" model at several input sizes.
+
+Usage::
+
+    .venv/bin/python benchmarks/seg_resolution_ceiling.py DATA_DIR [--imgsz 320 640 960] [--out DIR] [--limit N]
+
+For every capture a stand-in model outputs the ground truth as well as a YOLO-seg head can represent
+it: one detection per class with the exact box, and prototype logits equal to the per-cell coverage
+of the GT mask minus 1/2 on the 1/4-resolution grid of the letterboxed input. The real predictor
+pipeline then runs unchanged (NMS, exact bilinear resampling to the original resolution, box crop,
+threshold, polygons, ``sunkit segment`` files), followed by ``measure --masks labels`` and the
+evaluation against ``truth.csv``. The result is the floor on the end-to-end error that comes from the
+mask resolution at each input size, beside the error of measuring from the GT labels themselves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from eval_segmentation import _full_res_iou, _measure_and_evaluate, _subset  # noqa: E402
+
+from sunkit.io import merge_fragments, rasterize_polygons, read_color, read_labels, read_samples  # noqa: E402
+from sunkit.seg.letterbox import letterbox_params  # noqa: E402
+from sunkit.seg.predict import Predictor, segment_samples  # noqa: E402
+
+
+class GroundTruthModel(nn.Module):
+    """Eval-mode stand-in returning the GT of the image set by :meth:`set_target` (see module docstring)."""
+
+    def __init__(self, imgsz: int):
+        super().__init__()
+        self.imgsz = imgsz
+        self.dummy = nn.Parameter(torch.zeros(1))
+        self.target = None
+
+    def set_target(self, instances, shape):
+        self.target = (instances, shape)
+
+    def forward(self, x):
+        instances, (h0, w0) = self.target
+        _, _, h, w = x.shape
+        _, ratio, (top, _, left, _) = letterbox_params((h0, w0), (self.imgsz, self.imgsz), auto=True)
+        proto = torch.full((1, 32, h // 4, w // 4), -5.0)
+        cols = []
+        for cls, frags in merge_fragments(instances).items():
+            polys = [i.polygon * [w0 * ratio[0], h0 * ratio[1]] + [left, top] for i in frags]
+            m = rasterize_polygons(polys, h, w)
+            cover = F.avg_pool2d(torch.from_numpy(m).float()[None, None], 4)[0, 0]
+            proto[0, cls] = 10 * (cover - 0.5)
+            pts = np.concatenate(polys)
+            (x1, y1), (x2, y2) = pts.min(0), pts.max(0)
+            col = torch.zeros(4 + 2 + 32)
+            col[:4] = torch.tensor([(x1 + x2) / 2, (y1 + y2) / 2, x2 - x1, y2 - y1])
+            col[4 + cls] = 0.9
+            col[6 + cls] = 1.0
+            cols.append(col)
+        if not cols:
+            cols.append(torch.zeros(4 + 2 + 32))
+        return torch.stack(cols, 1)[None], proto
+
+
+class GroundTruthPredictor(Predictor):
+    """A :class:`Predictor` whose model is told the GT of each image (looked up by the image bytes)."""
+
+    def __init__(self, samples_csv: Path, imgsz: int):
+        super().__init__(GroundTruthModel(imgsz), imgsz=imgsz)
+        self.lookup = {}
+        for r in read_samples(samples_csv).itertuples(index=False):
+            if r.labels:
+                key = hashlib.sha1(read_color(r.color).tobytes()).hexdigest()
+                self.lookup[key] = read_labels(r.labels)
+
+    def predict(self, color):
+        self.model.set_target(self.lookup.get(hashlib.sha1(color.tobytes()).hexdigest(), []), color.shape[:2])
+        return super().predict(color)
+
+
+def main(argv: list[str] | None = None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("data")
+    p.add_argument("--imgsz", type=int, nargs="+", default=[320, 640, 960])
+    p.add_argument("--out", default=str(ROOT / "runs" / "seg_resolution_ceiling"))
+    p.add_argument("--limit", type=int, default=None)
+    p.add_argument("--workers", type=int, default=1)
+    ns = p.parse_args(argv)
+    torch.set_num_threads(2)
+    data, out = Path(ns.data), Path(ns.out)
+    out.mkdir(parents=True, exist_ok=True)
+    samples = _subset(data, out, ns.limit)
+    plant_ids = set(pd.read_csv(samples, dtype={"plant_id": str})["plant_id"]) if ns.limit else None
+    results = {"oracle_labels": _measure_and_evaluate(samples, data, out, "oracle", ns.workers, plant_ids)}
+    for s in ns.imgsz:
+        pred = GroundTruthPredictor(samples, s)
+        seg_csv = segment_samples(samples, out / f"segment_{s}", predictor=pred, progress=False)
+        res = _measure_and_evaluate(seg_csv, data, out, f"gt_model_{s}", ns.workers, plant_ids)
+        res["full_res_iou"] = _full_res_iou(seg_csv, samples)
+        results[f"gt_model_{s}"] = res
+    (out / "summary.json").write_text(json.dumps(results, indent=2, default=str) + "\n")
+    print("masks                 diameter MAPE %   thickness MAPE %   (vs truth)   failed views   mean IoU edge/side")
+    for k, r in results.items():
+        t = r.get("vs_truth", {})
+        iou = r.get("full_res_iou", {}).get("disc_edge_side", {}).get("mean_iou")
+        print(f"{k:20s} {t.get('diameter_mape', float('nan')):12.3f} {t.get('thickness_mape', float('nan')):16.3f}"
+              f"   {r.get('views_failed')}/{r.get('views')}   {'' if iou is None else f'{iou:.3f}'}")
+    return results
+
+
+if __name__ == "__main__":
+    main()

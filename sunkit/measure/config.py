@@ -1,0 +1,191 @@
+"""Configuration of the measurement chain (one dataclass, YAML in and out)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields, replace
+from pathlib import Path
+from typing import Any
+
+from sunkit.errors import ValidationError
+
+__all__ = ["MeasureConfig", "load_config", "save_config"]
+
+_CHOICES = {
+    "boundary": ("contour", "points"),
+    "surface": ("quadric", "plane"),
+    "diameter_method": ("ellipse", "hull", "circle"),
+    "axis": ("auto", "disc", "band", "pca"),
+    "band_model": ("cone", "cylinder"),
+    "thickness_method": ("planes", "sectors", "curves", "extent"),
+    "side_diameter_method": ("silhouette", "limbs", "radius", "extent"),
+}
+
+
+@dataclass(frozen=True)
+class MeasureConfig:
+    """Every parameter of :func:`sunkit.measure.measure_view` (lengths mm, angles degrees).
+
+    The defaults are the method sunkit recommends; the other choices exist for ablations and for
+    users who want the plain pipeline's behaviour (see ``benchmarks/accuracy_measure.py``).
+
+    Attributes
+    ----------
+    boundary : {"contour", "points"}
+        ``contour``: the region's 2-D boundary (sub-pixel) placed on the fitted surface by ray
+        intersection; ``points``: the outermost back-projected depth points (plain pipeline).
+    boundary_offset_px : float
+        Outward shift of label-polygon boundaries (0 for polygons that trace the true outline; 0.5
+        for polygons traced through boundary pixel centres). Raster masks always use pixel cracks.
+    erode_px : int
+        Border pixels dropped before interior depth is used for surface fits.
+    outlier_window_px, outlier_k_mad, outlier_min_mm :
+        Organised (pixel-neighbourhood) outlier test of :func:`sunkit.cloud.depth_inliers`.
+    surface : {"quadric", "plane"}
+        Model of the disc surface.
+    robust_iters : int
+        IRLS rounds of the surface fits.
+    diameter_method : {"ellipse", "hull", "circle"}
+        Which estimate becomes ``diameter_mm`` in a front view: the major axis of an ellipse fitted
+        to the outer boundary (robust to petals that dent it), the maximum convex-hull diameter of
+        the boundary, or the fitted circle's diameter. All three are reported.
+    ellipse_inner_k : float
+        Boundary points more than this many robust scales inside the fitted ellipse are treated as
+        occlusion dents and ignored.
+    envelope_tol_px : float
+        Boundary points within this many pixels of the boundary's convex hull start the ellipse fit
+        (the unoccluded outline).
+    axis : {"auto", "disc", "band", "pca"}
+        Head axis of a side view: the disc-surface normal of the same view (``disc``), the axis of a
+        cylinder/cone fitted to the band (``band``), ``auto`` (disc when enough disc surface is
+        visible, else band), or the band's least-variance PCA axis (plain pipeline).
+    min_disc_points_axis : int
+        Disc-surface inlier points needed for ``auto`` to take the disc normal.
+    min_band_points_axis : int
+        Band depth points needed to find the head axis from the band alone (no disc surface
+        visible); with fewer the thickness is withheld (NaN, flag
+        ``thickness_withheld_few_band_points``) and only the side diameter is reported.
+    band_model : {"cone", "cylinder"}
+        Surface of the rim band (cone = cylinder with a linear taper along the axis).
+    thickness_method : {"planes", "sectors", "curves", "extent"}
+        ``planes``: distance between the band's two boundary planes fitted to the unoccluded parts
+        of its outline (one-sided robust; see ``sunkit.measure.thickness.fit_band_planes``);
+        ``sectors``: both band boundary curves per azimuth sector, an upper quantile over sectors;
+        ``curves``: the upper curve's upper quantile minus the lower curve's lower quantile (the
+        curves may come from different sectors); ``extent``: the 1-99 % extent of the band points
+        along the axis (plain pipeline).
+    axis_refine_iters : int
+        Rounds of correcting the head axis so that the band's boundary curves become planar
+        (then refitting the band surface with that axis); 0 = off.
+    min_outline_points : int
+        Band outline points on both boundary planes needed before the axis is corrected from them.
+    sector_deg : float
+        Azimuth sector width.
+    limb_margin_deg : float
+        Sectors within this angle of the silhouette (where the view ray grazes the band) are dropped.
+    thickness_quantile : float
+        Upper quantile of the per-sector thicknesses taken as the rim thickness (occlusion only
+        shortens a sector, never lengthens it).
+    side_diameter_method : {"silhouette", "limbs", "radius", "extent"}
+        Side-view diameter: from the band's silhouette angle around the axis and its nearest depth
+        (``silhouette``, no curvature fit), the distance of the silhouette rays from the fitted axis
+        (``limbs``), twice the fitted radius, or the band points' lateral extent.
+    silhouette_with_disc : bool
+        The silhouette of a side view includes the disc-surface outline (same rim) besides the band.
+    min_points : int
+        Minimum interior depth points of a region.
+    min_fill : float
+        Below this fraction of mask pixels with depth a ``low_depth_fill`` flag is raised.
+    diameter_range_mm, thickness_range_mm : (float, float)
+        Plausible sizes; outside them the view gets an ``implausible_*`` flag and fails (the value
+        is quoted in ``error``).
+    max_thickness_ratio : float
+        A side view whose thickness exceeds this fraction of its own band width fails the same way.
+    band_radius_consistency : (float, float)
+        When the head axis comes from the band alone (no disc surface visible), the band's fitted
+        diameter over its silhouette width must lie in this range, else the view fails
+        (``band_axis_inconsistent``): a wrong axis spoils both.
+    band_radius_refit_ratio : float
+        With the disc-normal axis, a band whose fitted diameter exceeds this multiple of its
+        silhouette width (a short band fitted far too flat) is refitted with the silhouette radius
+        (``band_radius_from_silhouette``).
+    """
+
+    boundary: str = "contour"
+    boundary_offset_px: float = 0.0
+    erode_px: int = 2
+    outlier_window_px: int = 5
+    outlier_k_mad: float = 4.0
+    outlier_min_mm: float = 1.0
+    surface: str = "quadric"
+    robust_iters: int = 5
+    diameter_method: str = "ellipse"
+    ellipse_inner_k: float = 3.0
+    envelope_tol_px: float = 1.0
+    axis: str = "auto"
+    min_disc_points_axis: int = 400
+    min_band_points_axis: int = 200
+    band_model: str = "cone"
+    thickness_method: str = "planes"
+    axis_refine_iters: int = 2
+    min_outline_points: int = 15
+    sector_deg: float = 4.0
+    limb_margin_deg: float = 25.0
+    thickness_quantile: float = 0.85
+    side_diameter_method: str = "silhouette"
+    silhouette_with_disc: bool = True
+    min_points: int = 100
+    min_fill: float = 0.5
+    diameter_range_mm: tuple[float, float] = (50.0, 400.0)
+    thickness_range_mm: tuple[float, float] = (3.0, 100.0)
+    max_thickness_ratio: float = 0.6
+    band_radius_consistency: tuple[float, float] = (0.6, 1.6)
+    band_radius_refit_ratio: float = 1.5
+
+    def __post_init__(self) -> None:
+        for name, allowed in _CHOICES.items():
+            v = getattr(self, name)
+            if v not in allowed:
+                raise ValidationError(f"MeasureConfig.{name}: expected one of {allowed}, got {v!r}")
+        if self.outlier_window_px not in (3, 5):
+            raise ValidationError(f"MeasureConfig.outlier_window_px: expected 3 or 5, got {self.outlier_window_px}")
+        if not 0.0 < self.thickness_quantile <= 1.0:
+            raise ValidationError(
+                f"MeasureConfig.thickness_quantile: expected a value in (0, 1], got {self.thickness_quantile}"
+            )
+        if self.sector_deg <= 0 or self.erode_px < 0 or self.min_points < 3:
+            raise ValidationError("MeasureConfig: sector_deg must be > 0, erode_px >= 0, min_points >= 3")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (tuples as lists), e.g. for YAML or a run's provenance."""
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> MeasureConfig:
+        """Build from a dict (unknown keys are an error; lists become tuples)."""
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValidationError(f"MeasureConfig: unknown key(s) {unknown}; expected some of {sorted(names)}")
+        kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
+        return cls(**kw)
+
+    def replace(self, **changes: Any) -> MeasureConfig:
+        """A copy with some fields changed."""
+        return replace(self, **changes)
+
+
+def load_config(path: str | Path) -> MeasureConfig:
+    """Read a MeasureConfig from YAML (missing keys take their defaults)."""
+    import yaml
+
+    raw = yaml.safe_load(Path(path).read_text()) or {}
+    if not isinstance(raw, dict):
+        raise ValidationError(f"{path}: expected a YAML mapping of MeasureConfig fields")
+    return MeasureConfig.from_dict(raw)
+
+
+def save_config(path: str | Path, config: MeasureConfig) -> None:
+    """Write a MeasureConfig as YAML (sorted keys)."""
+    import yaml
+
+    Path(path).write_text(yaml.safe_dump(config.to_dict(), sort_keys=True))

@@ -1,0 +1,280 @@
+"""Disc diameter from the 3-D boundary of the disc surface.
+
+The boundary is projected onto the disc's principal plane and measured three ways: the maximum
+boundary diameter (convex hull), a least-squares circle, and an ellipse fitted to the *outer*
+boundary. Petals and bracts that lie over the disc margin dent the visible boundary inwards; the
+ellipse fit ignores points that lie well inside it (dents), so it recovers the outline under
+partial occlusion, and its major axis is the maximum diameter of an elliptical disc.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from sunkit.cloud.surface import _frame_from_normal, robust_scale
+from sunkit.errors import MeasurementError
+from sunkit.measure.results import DiameterResult
+
+__all__ = ["measure_diameter", "fit_circle", "fit_ellipse", "hull_diameter", "outer_envelope", "plane_coordinates"]
+
+
+def plane_coordinates(points: np.ndarray, normal: np.ndarray | None = None) -> np.ndarray:
+    """(N, 2) coordinates of 3-D points in a plane through their centroid.
+
+    Parameters
+    ----------
+    points : (N, 3) float
+        Millimetres.
+    normal : (3,) float or None
+        Plane normal; None = the least-variance PCA axis of the points.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    c = p.mean(0)
+    q = p - c
+    if normal is None:
+        _, vecs = np.linalg.eigh(q.T @ q)
+        n = vecs[:, 0]
+    else:
+        n = np.asarray(normal, dtype=np.float64)
+        n = n / np.linalg.norm(n)
+    e1, e2 = _frame_from_normal(n)
+    return np.column_stack([q @ e1, q @ e2])
+
+
+def hull_diameter(xy: np.ndarray) -> float:
+    """Maximum distance between two of the (N, 2) points (via their convex hull), same unit."""
+    xy = np.asarray(xy, dtype=np.float64)
+    if len(xy) < 2:
+        return float("nan")
+    try:
+        v = xy[ConvexHull(xy).vertices]
+    except QhullError:
+        v = xy
+    d2 = ((v[:, None, :] - v[None, :, :]) ** 2).sum(-1)
+    return float(np.sqrt(d2.max()))
+
+
+def fit_circle(xy: np.ndarray, w: np.ndarray | None = None) -> tuple[float, float, float]:
+    """Algebraic (Kasa) circle fit; returns (cx, cy, radius) in the unit of ``xy``."""
+    xy = np.asarray(xy, dtype=np.float64)
+    w = np.ones(len(xy)) if w is None else np.asarray(w, dtype=np.float64)
+    x, y = xy[:, 0], xy[:, 1]
+    A = np.column_stack([x, y, np.ones_like(x)]) * w[:, None]
+    b = (x * x + y * y) * w
+    sol, *_ = np.linalg.lstsq(A, b, rcond=None)
+    cx, cy = sol[0] / 2, sol[1] / 2
+    r = np.sqrt(max(sol[2] + cx * cx + cy * cy, 0.0))
+    return float(cx), float(cy), float(r)
+
+
+def _ellipse_radius(theta: np.ndarray, a: float, b: float, phi: float) -> np.ndarray:
+    psi = theta - phi
+    return a * b / np.sqrt((b * np.cos(psi)) ** 2 + (a * np.sin(psi)) ** 2)
+
+
+def _ellipse_resid(x: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    cx, cy, a, b, phi = x
+    d = xy - (cx, cy)
+    return np.hypot(d[:, 0], d[:, 1]) - _ellipse_radius(np.arctan2(d[:, 1], d[:, 0]), a, b, phi)
+
+
+def outer_envelope(xy: np.ndarray, *, tol: float) -> np.ndarray:
+    """(N,) bool: points within ``tol`` of the boundary of their convex hull.
+
+    Occluders dent a visible outline inwards; the hull bridges the dents, so the points near the
+    hull boundary are those on the unoccluded outline.
+    """
+    xy = np.asarray(xy, dtype=np.float64)
+    try:
+        eq = ConvexHull(xy).equations  # n . x + off <= 0 inside
+    except QhullError:
+        return np.ones(len(xy), dtype=bool)
+    depth = -(xy @ eq[:, :2].T + eq[:, 2])  # distance inside each supporting line
+    return depth.min(axis=1) <= tol
+
+
+def _direct_ellipse(xy: np.ndarray, w: np.ndarray) -> np.ndarray | None:
+    """Weighted direct least-squares ellipse (Fitzgibbon; Halir-Flusser's stable form).
+
+    Returns (cx, cy, a, b, phi) with a >= b, or None for a degenerate set.
+    """
+    c = np.average(xy, axis=0, weights=w)
+    sc = float(np.sqrt(np.average(((xy - c) ** 2).sum(1), weights=w))) or 1.0
+    x, y = ((xy - c) / sc).T
+    sw = np.sqrt(w)
+    D1 = np.column_stack([x * x, x * y, y * y]) * sw[:, None]
+    D2 = np.column_stack([x, y, np.ones_like(x)]) * sw[:, None]
+    S1, S2, S3 = D1.T @ D1, D1.T @ D2, D2.T @ D2
+    try:
+        T = -np.linalg.solve(S3, S2.T)
+    except np.linalg.LinAlgError:
+        return None
+    M = S1 + S2 @ T
+    M = np.array([M[2] / 2.0, -M[1], M[0] / 2.0])
+    vals, vecs = np.linalg.eig(M)
+    vecs = np.real(vecs)
+    cond = 4 * vecs[0] * vecs[2] - vecs[1] ** 2
+    ok = np.flatnonzero(cond > 0)
+    if len(ok) == 0:
+        return None
+    a1 = vecs[:, ok[0]]
+    A, B, C = a1
+    Dq, E, F = T @ a1
+    den = B * B - 4 * A * C
+    if abs(den) < 1e-15:
+        return None
+    x0 = (2 * C * Dq - B * E) / den
+    y0 = (2 * A * E - B * Dq) / den
+    Fc = A * x0 * x0 + B * x0 * y0 + C * y0 * y0 + Dq * x0 + E * y0 + F
+    lam, ev = np.linalg.eigh(np.array([[A, B / 2], [B / 2, C]]))
+    ax2 = -Fc / lam
+    if np.any(ax2 <= 0):
+        return None
+    semi = np.sqrt(ax2)  # along ev[:, 0], ev[:, 1]
+    k = int(np.argmax(semi))
+    phi = float(np.arctan2(ev[1, k], ev[0, k]))
+    return np.array([x0 * sc + c[0], y0 * sc + c[1], semi.max() * sc, semi.min() * sc, phi])
+
+
+def fit_ellipse(
+    xy: np.ndarray,
+    *,
+    envelope_tol: float | None = None,
+    inner_k: float = 3.0,
+    outer_k: float = 6.0,
+    min_scale: float = 0.15,
+    iters: int = 4,
+    max_points: int = 3000,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Ellipse fitted to the outer envelope of boundary points.
+
+    The points near the convex hull (within ``envelope_tol``) start a direct least-squares fit
+    (Fitzgibbon); then points more than ``inner_k`` robust scales of the radial residual inside the
+    ellipse (occlusion dents) or ``outer_k`` outside (spurious) are dropped and the fit repeated.
+
+    Parameters
+    ----------
+    xy : (N, 2) float
+        Boundary points in a plane (mm), any order.
+    envelope_tol : float or None, keyword-only
+        Distance from the hull that still counts as outline (about one pixel, mm); None = start
+        from all points.
+    inner_k, outer_k : float, keyword-only
+        Robust-scale thresholds of the rejection steps.
+    min_scale : float, keyword-only
+        Floor of the robust residual scale, mm (boundary quantisation).
+    iters : int, keyword-only
+    max_points : int, keyword-only
+        Deterministic subsampling for speed.
+
+    Returns
+    -------
+    params : (5,) float64
+        (cx, cy, a, b, phi) with ``a >= b`` semi-axes (mm) and the major axis at angle ``phi`` (rad).
+    weights : (N,) float64
+        Final 0/1 weight of each input point (1 = on the outer outline).
+
+    Raises
+    ------
+    MeasurementError
+        Fewer than 8 points or no ellipse through them.
+    """
+    xy = np.asarray(xy, dtype=np.float64)
+    if len(xy) < 8:
+        raise MeasurementError(f"ellipse fit needs at least 8 boundary points, got {len(xy)}")
+    step = int(np.ceil(len(xy) / max_points))
+    sub = xy[::step]
+    env = outer_envelope(sub, tol=envelope_tol).astype(float) if envelope_tol else np.ones(len(sub))
+    if env.sum() < 8:
+        env = np.ones(len(sub))
+    w = env.copy()
+    x = None
+    for _ in range(max(1, iters)):
+        x_new = _direct_ellipse(sub, w)
+        if x_new is None:
+            break
+        x = x_new
+        r = _ellipse_resid(x, sub)
+        s = max(robust_scale(r[w > 0]), min_scale)
+        w_new = ((r > -inner_k * s) & (r < outer_k * s)).astype(float)
+        if envelope_tol:
+            w_new *= env  # only outline points on the outer envelope: dents never re-enter
+        if np.count_nonzero(w_new) < 8 or np.array_equal(w_new, w):
+            break
+        w = w_new
+    if x is None:
+        raise MeasurementError("ellipse fit: no ellipse through the boundary points (degenerate outline)")
+    cx, cy, a, b, phi = x
+    phi = (phi + np.pi / 2) % np.pi - np.pi / 2
+    if not np.all(np.isfinite([cx, cy, a, b, phi])):
+        raise MeasurementError("ellipse fit did not converge")
+    params = np.array([cx, cy, a, b, phi])
+    r_all = _ellipse_resid(params, xy)
+    s = max(robust_scale(r_all[r_all > -inner_k * max(robust_scale(r_all), min_scale)]), min_scale)
+    w_all = ((r_all > -inner_k * s) & (r_all < outer_k * s)).astype(float)
+    return params, w_all
+
+
+def measure_diameter(
+    boundary_points: np.ndarray,
+    *,
+    normal: np.ndarray | None = None,
+    method: str = "ellipse",
+    inner_k: float = 3.0,
+    envelope_tol_mm: float | None = None,
+) -> DiameterResult:
+    """Diameter of a disc from its 3-D boundary points.
+
+    Parameters
+    ----------
+    boundary_points : (N, 3) float
+        Points on the disc's outline (mm, camera frame), e.g. the boundary contour intersected with
+        the fitted disc surface; dents from occluders are allowed.
+    normal : (3,) float or None, keyword-only
+        Disc normal (projection plane); None = PCA of the points.
+    method : {"ellipse", "hull", "circle"}, keyword-only
+        Which estimate is returned as ``diameter_mm`` (all are reported).
+    inner_k : float, keyword-only
+        Dent threshold of the ellipse fit, in robust scales.
+    envelope_tol_mm : float or None, keyword-only
+        Points within this distance of the boundary's convex hull start the ellipse fit (about one
+        pixel at the disc's distance); None = all points.
+
+    Returns
+    -------
+    DiameterResult
+
+    Raises
+    ------
+    MeasurementError
+        Fewer than 8 boundary points or a failed fit.
+    """
+    p = np.asarray(boundary_points, dtype=np.float64).reshape(-1, 3)
+    p = p[np.all(np.isfinite(p), axis=1)]
+    if len(p) < 8:
+        raise MeasurementError(f"diameter needs at least 8 boundary points, got {len(p)}")
+    xy = plane_coordinates(p, normal)
+    hull = hull_diameter(xy)
+    (cx, cy, a, b, phi), w = fit_ellipse(xy, inner_k=inner_k, envelope_tol=envelope_tol_mm)
+    _, _, rc = fit_circle(xy, w if w.sum() >= 3 else None)
+    major = 2 * a
+    if envelope_tol_mm and not (hull - 2 * envelope_tol_mm <= major <= 1.2 * hull):
+        # an ellipse well inside the outline's hull (drawn in by dents) or far beyond it (an unstable
+        # fit to a short arc) is not trusted: the hull, less the half pixel its extreme boundary
+        # points gain on each side, takes its place
+        major = hull - envelope_tol_mm
+    choice = {"ellipse": major, "hull": hull, "circle": 2 * rc}
+    if method not in choice:
+        raise MeasurementError(f"measure_diameter: method must be one of {sorted(choice)}, got {method!r}")
+    return DiameterResult(
+        diameter_mm=float(choice[method]),
+        hull_diameter_mm=hull,
+        circle_diameter_mm=float(2 * rc),
+        ellipse_major_mm=float(2 * a),
+        ellipse_minor_mm=float(2 * b),
+        ellipse_angle_deg=float(np.degrees(phi)),
+        outer_fraction=float(w.mean()),
+        n_boundary=len(p),
+        method=method,
+    )

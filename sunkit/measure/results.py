@@ -1,0 +1,196 @@
+"""Result containers of the measurement functions (frozen dataclasses with ``to_dict()``)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+__all__ = ["DiameterResult", "ThicknessResult", "ViewMeasurement", "PlantMeasurement"]
+
+NAN = float("nan")
+
+
+@dataclass(frozen=True)
+class DiameterResult:
+    """Diameter estimates of one disc boundary, mm.
+
+    Attributes
+    ----------
+    diameter_mm : float
+        The estimate chosen by ``method``.
+    hull_diameter_mm : float
+        Maximum distance between two boundary points (convex hull).
+    circle_diameter_mm : float
+        Diameter of the least-squares circle.
+    ellipse_major_mm, ellipse_minor_mm : float
+        Full axes of the ellipse fitted to the outer boundary.
+    ellipse_angle_deg : float
+        Direction of the major axis in the principal plane (degrees from its first axis).
+    outer_fraction : float
+        Fraction of boundary points on the outer envelope (the rest are occlusion dents).
+    n_boundary : int
+        Boundary points used.
+    method : str
+        ``ellipse``, ``hull`` or ``circle``.
+    """
+
+    diameter_mm: float
+    hull_diameter_mm: float
+    circle_diameter_mm: float
+    ellipse_major_mm: float
+    ellipse_minor_mm: float
+    ellipse_angle_deg: float
+    outer_fraction: float
+    n_boundary: int
+    method: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class ThicknessResult:
+    """Rim-thickness estimate of one band, mm.
+
+    Attributes
+    ----------
+    thickness_mm : float
+        The estimate chosen by ``method``.
+    extent_mm : float
+        1-99 % extent of the boundary (or band) points along the axis (the plain estimate).
+    sector_median_mm : float
+        Median of the per-sector thicknesses (a lower bound under occlusion).
+    n_sectors : int
+        Sectors with both boundary curves measured.
+    method : str
+        ``sectors`` or ``extent``.
+    """
+
+    thickness_mm: float
+    extent_mm: float
+    sector_median_mm: float
+    n_sectors: int
+    method: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class ViewMeasurement:
+    """The measurement of one capture (one table row of ``views.csv``).
+
+    Attributes
+    ----------
+    plant_id, view : str
+        Identity (``view`` is ``front`` or ``side``).
+    diameter_mm : float
+        Disc diameter (front: the disc-surface boundary; side: the band's lateral extent); NaN when
+        the view cannot give it.
+    thickness_mm : float
+        Rim thickness (side views only; NaN for front views).
+    n_points : int
+        Interior depth points used (after denoising).
+    status : str
+        ``ok`` or ``failed``.
+    error : str
+        Why the view failed (empty when ok).
+    flags : str
+        ``;``-joined quality flags (``too_few_points``, ``low_depth_fill``, ``mask_touches_border``,
+        ``implausible_diameter``, ``implausible_thickness``, ``no_edge_visible``,
+        ``axis_from_band``, ``band_axis_inconsistent``, ``band_radius_from_silhouette``,
+        ``thickness_withheld_few_band_points``); empty when none.
+    tilt_camera_deg : float
+        Angle between the head axis (disc normal) and the camera's optical axis.
+    tilt_horizontal_deg : float
+        Elevation of the head axis above the horizontal, assuming an upright camera (image rows
+        horizontal; positive = the disc faces upwards).
+    axis_source : str
+        ``disc``, ``band``, ``pca`` or empty.
+    hull_diameter_mm, circle_diameter_mm, ellipse_major_mm, ellipse_minor_mm : float
+        Front-view diameter estimates beside the chosen one.
+    radius_mm : float
+        Side view: fitted band radius.
+    fill_fraction : float
+        Fraction of mask pixels with valid depth.
+    method : str
+        Short description of the chain (boundary / diameter / thickness methods).
+    params : dict
+        The resolved MeasureConfig (not in ``to_dict``; see ``config_dict``).
+    """
+
+    plant_id: str
+    view: str
+    diameter_mm: float = NAN
+    thickness_mm: float = NAN
+    n_points: int = 0
+    status: str = "ok"
+    error: str = ""
+    flags: str = ""
+    tilt_camera_deg: float = NAN
+    tilt_horizontal_deg: float = NAN
+    axis_source: str = ""
+    hull_diameter_mm: float = NAN
+    circle_diameter_mm: float = NAN
+    ellipse_major_mm: float = NAN
+    ellipse_minor_mm: float = NAN
+    radius_mm: float = NAN
+    fill_fraction: float = NAN
+    method: str = ""
+    params: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def to_dict(self) -> dict[str, Any]:
+        """One ``views.csv`` row (without ``params``)."""
+        d = asdict(self)
+        d.pop("params")
+        return d
+
+
+@dataclass(frozen=True)
+class PlantMeasurement:
+    """The fused measurement of one plant (one table row of ``plants.csv``).
+
+    Attributes
+    ----------
+    plant_id : str
+    diameter_mm : float
+        Fused diameter (``fuse``: mean or max of the available view diameters).
+    thickness_mm : float
+        Rim thickness (from the side view(s)).
+    diameter_front_mm, diameter_side_mm : float
+        Per-view diameters (NaN when missing or failed).
+    view_diff_mm : float
+        Side minus front diameter.
+    view_diff_pct : float
+        ``view_diff_mm`` in percent of the front diameter.
+    n_views : int
+        Views that measured successfully.
+    fuse : str
+        ``mean`` or ``max``.
+    flags : str
+        Union of the views' flags, prefixed by view (``front:low_depth_fill``).
+    """
+
+    plant_id: str
+    diameter_mm: float = NAN
+    thickness_mm: float = NAN
+    diameter_front_mm: float = NAN
+    diameter_side_mm: float = NAN
+    view_diff_mm: float = NAN
+    view_diff_pct: float = NAN
+    n_views: int = 0
+    fuse: str = "mean"
+    flags: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """One ``plants.csv`` row."""
+        return asdict(self)
+
+
+def isnan(x: float) -> bool:
+    return x is None or (isinstance(x, float) and math.isnan(x))

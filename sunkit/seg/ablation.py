@@ -1,0 +1,254 @@
+"""The ablation of the paper's Tables 2-3: four variants, one recipe, P / R / mAP50 per class beside the paper's.
+
+The paper trained separate single-task models (disc surface only, disc edge only); with
+``single_task=True`` (default) each variant is trained twice, once per class, and the surface columns
+come from the surface model, the edge columns from the edge model. ``single_task=False`` trains one
+two-class model per variant.
+
+Metrics are the **mask** P, R and mAP50 of :func:`sunkit.seg.val.validate` on the evaluation split,
+using the weights the trainer selected (``best.pt``, or ``last.pt`` without validation). Parameters
+and GFLOPs come from :func:`sunkit.seg.complexity.model_info` (fused, reference convention at 640 px,
+as the paper reports) and the true 640x640 count of :mod:`sunkit.seg.complexity` (``gflops_true``).
+
+Command line::
+
+    python -m sunkit.seg.ablation DATA/samples.csv --out runs/ablation --epochs 60 --imgsz 320
+
+writes ``runs/ablation/ablation.csv`` (one row per variant) and one run folder per training.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from sunkit.errors import ValidationError
+from sunkit.io import CLASS_NAMES
+
+__all__ = ["ABLATION_VARIANTS", "PAPER_TABLE", "AblationRecipe", "run_ablation", "main"]
+
+logger = logging.getLogger(__name__)
+
+#: Variants in the paper's table order.
+ABLATION_VARIANTS = ("yolo11n-seg", "yolo11n-seg-ckmb", "yolo11n-seg-ladh", "mbla-yolo")
+
+#: The paper's Tables 2-3 (shared/PAPER_NUMBERS.md). MBLA-YOLO's P and R are derived there from the
+#: stated gains over the baseline (marked approximate); its mAP50 values are stated directly.
+PAPER_TABLE = {
+    "yolo11n-seg": {"edge_P": 0.961, "edge_R": 0.939, "edge_map50": 0.960, "surface_P": 0.967,
+                    "surface_R": 0.946, "surface_map50": 0.971, "params_M": 2.83, "gflops": 10.2},
+    "yolo11n-seg-ckmb": {"edge_P": 0.984, "edge_R": 0.945, "edge_map50": 0.972, "surface_P": 0.987,
+                         "surface_R": 0.951, "surface_map50": 0.978, "params_M": 3.12, "gflops": 10.0},
+    "yolo11n-seg-ladh": {"edge_P": 0.988, "edge_R": 0.953, "edge_map50": 0.978, "surface_P": 0.990,
+                         "surface_R": 0.958, "surface_map50": 0.983, "params_M": 2.40, "gflops": 8.6},
+    "mbla-yolo": {"edge_P": 0.992, "edge_R": 0.961, "edge_map50": 0.988, "surface_P": 0.993,
+                  "surface_R": 0.964, "surface_map50": 0.986, "params_M": 2.69, "gflops": 8.4},
+}
+_PREFIX = {0: "surface", 1: "edge"}
+
+
+@dataclass(frozen=True)
+class AblationRecipe:
+    """One training recipe shared by every variant of the ablation.
+
+    The defaults are a tiny smoke recipe (1 epoch at 64 px, 2 batches); a real run sets at least
+    ``epochs`` and ``imgsz``.
+
+    Parameters
+    ----------
+    epochs, imgsz, batch, seed : int
+        Passed to :class:`sunkit.seg.train.TrainConfig`.
+    device : str
+        ``cpu`` or ``cuda``.
+    workers : int
+        Data-loading processes.
+    val : bool
+        Validate every epoch (and select ``best.pt`` by fitness).
+    max_batches : int or None
+        Debug: batches per epoch.
+    time_budget_min : float or None
+        Per-training time budget (see TrainConfig).
+    overrides : dict
+        Further TrainConfig fields, identical for every variant.
+    """
+
+    epochs: int = 1
+    imgsz: int = 64
+    batch: int = 4
+    seed: int = 0
+    device: str = "cpu"
+    workers: int = 0
+    val: bool = False
+    max_batches: int | None = 2
+    time_budget_min: float | None = None
+    overrides: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """Plain dict of the fields."""
+        return dataclasses.asdict(self)
+
+    def train_config(self, *, data: str, variant: str, out: str, classes: list[int] | None, progress: bool):
+        """The :class:`~sunkit.seg.train.TrainConfig` of one training of the ablation."""
+        from sunkit.seg.train import TrainConfig
+
+        values = dict(data=data, variant=variant, out=out, classes=classes, epochs=self.epochs, imgsz=self.imgsz,
+                      batch=self.batch, seed=self.seed, device=self.device, workers=self.workers, val=self.val,
+                      max_batches=self.max_batches, time_budget_min=self.time_budget_min, progress=progress)
+        values.update(self.overrides)
+        return TrainConfig.from_dict(values, where="ablation recipe")
+
+
+def _train_and_score(recipe, *, data, eval_csv, eval_split, variant, out, classes, progress) -> tuple[dict, dict]:
+    from sunkit.seg.train import train
+    from sunkit.seg.val import validate
+    from sunkit.seg.weights import load_weights
+
+    cfg = recipe.train_config(data=data, variant=variant, out=out, classes=classes, progress=progress)
+    t0 = time.perf_counter()
+    ckpt = train(cfg)
+    wall = time.perf_counter() - t0
+    model, meta = load_weights(ckpt)
+    metrics = validate(model, eval_csv, split=eval_split, imgsz=recipe.imgsz, batch=2 * recipe.batch,
+                       device=recipe.device, classes=meta["classes"])
+    return metrics, {"checkpoint": str(ckpt), "wall_s": wall, "epochs": int(meta["epochs"])}
+
+
+def run_ablation(
+    samples_csv: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    recipe: AblationRecipe | None = None,
+    variants: Sequence[str] = ABLATION_VARIANTS,
+    single_task: bool = True,
+    eval_csv: str | os.PathLike[str] | None = None,
+    eval_split: str | None = "val",
+    true_gflops: bool = True,
+    progress: bool = True,
+) -> pd.DataFrame:
+    """Train the ablation variants with one recipe and tabulate ours beside the paper's numbers.
+
+    Parameters
+    ----------
+    samples_csv : path
+        Training manifest (``train`` rows train, ``val`` rows select checkpoints when ``recipe.val``).
+    out_dir : path
+        Output folder: ``ablation.csv`` and one run folder per training (``<variant>/<task>``).
+    recipe : AblationRecipe, optional
+        Training recipe; default the tiny smoke recipe.
+    variants : sequence of str
+        Variants to train (default all four, in the paper's order).
+    single_task : bool
+        One model per class (as the paper) or one two-class model per variant.
+    eval_csv : path, optional
+        Manifest to evaluate on (default ``samples_csv``).
+    eval_split : str or None
+        Split of ``eval_csv`` to evaluate on (None: every labelled row).
+    true_gflops : bool
+        Also count GFLOPs on a true 640x640 input (``gflops_true``; a full-size forward per variant).
+    progress : bool
+        Progress bars of the trainings.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per variant: ``variant``, ours ``surface_P, surface_R, surface_map50, edge_P, edge_R,
+        edge_map50`` (mask metrics), ``params_M`` (fused), ``gflops`` (fused, reference convention,
+        640 px), ``gflops_true`` (counted on a true 640x640 input), then the paper's ``paper_*`` columns, ``epochs``, ``train_wall_s``,
+        ``imgsz``, ``single_task``. Also written to ``out_dir/ablation.csv``.
+    """
+    from sunkit.seg import complexity
+    from sunkit.seg.model import list_variants
+
+    recipe = recipe or AblationRecipe()
+    unknown = [v for v in variants if v not in list_variants()]
+    if unknown:
+        raise ValidationError(f"variants: unknown {unknown}; expected some of {list_variants()}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    data = str(Path(samples_csv).resolve())
+    eval_csv = data if eval_csv is None else str(Path(eval_csv).resolve())
+    tasks = [[0], [1]] if single_task else [None]
+    nc = 1 if single_task else len(CLASS_NAMES)
+    rows = []
+    for variant in variants:
+        row: dict = {"variant": variant}
+        wall, epochs = 0.0, []
+        for classes in tasks:
+            task = "both" if classes is None else CLASS_NAMES[classes[0]]
+            logger.info("ablation: training %s (%s)", variant, task)
+            metrics, info = _train_and_score(recipe, data=data, eval_csv=eval_csv, eval_split=eval_split,
+                                             variant=variant, out=str(out / variant / task), classes=classes,
+                                             progress=progress)
+            wall += info["wall_s"]
+            epochs.append(info["epochs"])
+            for c in classes if classes is not None else range(len(CLASS_NAMES)):
+                name = CLASS_NAMES[c]
+                for k in ("P", "R", "map50"):
+                    row[f"{_PREFIX[c]}_{k}"] = metrics.get(f"mask_{k}_{name}", float("nan"))
+        info_ref = complexity.model_info(variant, num_classes=nc, imgsz=640)
+        row["params_M"] = info_ref["params_fused"] / 1e6
+        row["gflops"] = info_ref["gflops_fused"]
+        if true_gflops:
+            true_count = getattr(complexity, "model_info_true", None) or complexity.model_info_full
+            row["gflops_true"] = true_count(variant, num_classes=nc, imgsz=640)["gflops_fused"]
+        row.update({f"paper_{k}": v for k, v in PAPER_TABLE[variant].items()})
+        row.update({"epochs": max(epochs), "train_wall_s": round(wall, 1), "imgsz": recipe.imgsz,
+                    "single_task": bool(single_task)})
+        rows.append(row)
+    order = ["variant", "surface_P", "surface_R", "surface_map50", "edge_P", "edge_R", "edge_map50",
+             "params_M", "gflops", "gflops_true"]
+    df = pd.DataFrame(rows)
+    df = df[[c for c in order if c in df.columns] + [c for c in df.columns if c not in order]]
+    df.to_csv(out / "ablation.csv", index=False, float_format="%.4f")
+    (out / "recipe.yaml").write_text(_recipe_yaml(recipe, single_task, eval_csv, eval_split))
+    return df
+
+
+def _recipe_yaml(recipe: AblationRecipe, single_task: bool, eval_csv: str, eval_split: str | None) -> str:
+    import yaml
+
+    return yaml.safe_dump({"recipe": recipe.to_dict(), "single_task": single_task, "eval_csv": eval_csv,
+                           "eval_split": eval_split}, sort_keys=False)
+
+
+def main(argv: Sequence[str] | None = None) -> pd.DataFrame:
+    """``python -m sunkit.seg.ablation SAMPLES_CSV --out DIR [--epochs N --imgsz S ...]``."""
+    p = argparse.ArgumentParser(prog="python -m sunkit.seg.ablation", description=__doc__.splitlines()[0])
+    p.add_argument("samples_csv")
+    p.add_argument("--out", required=True)
+    p.add_argument("--epochs", type=int, default=AblationRecipe.epochs)
+    p.add_argument("--imgsz", type=int, default=AblationRecipe.imgsz)
+    p.add_argument("--batch", type=int, default=AblationRecipe.batch)
+    p.add_argument("--seed", type=int, default=AblationRecipe.seed)
+    p.add_argument("--device", default=AblationRecipe.device)
+    p.add_argument("--workers", type=int, default=AblationRecipe.workers)
+    p.add_argument("--val", action="store_true", help="validate every epoch and keep best.pt")
+    p.add_argument("--max-batches", type=int, default=None, help="debug: batches per epoch (default: all)")
+    p.add_argument("--time-budget-min", type=float, default=None, help="per-training time budget")
+    p.add_argument("--variants", nargs="+", default=list(ABLATION_VARIANTS))
+    p.add_argument("--combined", action="store_true", help="one two-class model per variant")
+    p.add_argument("--eval-csv", default=None)
+    p.add_argument("--eval-split", default="val")
+    p.add_argument("--quiet", action="store_true")
+    ns = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    recipe = AblationRecipe(epochs=ns.epochs, imgsz=ns.imgsz, batch=ns.batch, seed=ns.seed, device=ns.device,
+                            workers=ns.workers, val=ns.val, max_batches=ns.max_batches,
+                            time_budget_min=ns.time_budget_min)
+    df = run_ablation(ns.samples_csv, ns.out, recipe=recipe, variants=ns.variants, single_task=not ns.combined,
+                      eval_csv=ns.eval_csv, eval_split=None if ns.eval_split in ("", "all") else ns.eval_split,
+                      progress=not ns.quiet)
+    logger.info("wrote %s\n%s", Path(ns.out) / "ablation.csv", df.to_string(index=False))
+    return df
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,244 @@
+"""The YOLO11-seg training loss (MODEL_SPEC §4): BCE classification, CIoU + DFL box, prototype masks.
+
+Per batch the loss is ``[box * 7.5, mask * 7.5, cls * 0.5, dfl * 1.5]`` (the mask term uses the box
+gain).  :meth:`SegmentationLoss.__call__` returns their sum multiplied by the batch size, which is
+what the trainer back-propagates (per-image losses are summed, not averaged), plus the four
+detached components for logging.
+
+Targets come as a flat list over the batch: ``batch_idx`` (N,), ``cls`` (N,), ``bboxes`` (N, 4)
+normalised xywh, and ``masks`` (B, H/4, W/4) integer *overlap maps* where value ``k`` marks the
+``k``-th instance of that image (1-based, in the order of that image's rows in the flat list).
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from sunkit.seg.assigner import TaskAlignedAssigner
+from sunkit.seg.boxes import bbox_iou, xywh2xyxy, xyxy2xywh
+from sunkit.seg.head import bbox2dist, dist2bbox, make_anchors
+
+__all__ = ["SegmentationLoss", "crop_mask", "LOSS_NAMES"]
+
+LOSS_NAMES = ("box_loss", "seg_loss", "cls_loss", "dfl_loss")
+
+
+def crop_mask(masks: torch.Tensor, boxes: torch.Tensor) -> torch.Tensor:
+    """Zero every pixel outside its box.
+
+    Parameters
+    ----------
+    masks : (N, H, W) float
+        Per-instance maps.
+    boxes : (N, 4) float
+        xyxy boxes in pixels of the maps; a pixel (row r, column c) is kept when
+        ``x1 <= c < x2`` and ``y1 <= r < y2`` (exact float comparisons).
+
+    Returns
+    -------
+    (N, H, W) float
+    """
+    _, h, w = masks.shape
+    x1, y1, x2, y2 = boxes[:, :, None, None].unbind(1)  # each [N, 1, 1]
+    cols = torch.arange(w, device=masks.device, dtype=boxes.dtype)[None, None, :]
+    rows = torch.arange(h, device=masks.device, dtype=boxes.dtype)[None, :, None]
+    keep = (cols >= x1) & (cols < x2) & (rows >= y1) & (rows < y2)
+    return masks * keep
+
+
+class SegmentationLoss:
+    """Loss of the segmentation head.
+
+    Parameters
+    ----------
+    num_classes : int
+        Number of classes of the head.
+    strides : sequence of int
+        Strides of the three output levels (8, 16, 32).
+    reg_max : int
+        DFL bins per box side.
+    box_gain, cls_gain, dfl_gain : float
+        Loss gains; the mask loss uses ``box_gain``.
+    topk, alpha, beta : float
+        Task-aligned assigner settings.
+    """
+
+    def __init__(
+        self,
+        *,
+        num_classes: int,
+        strides,
+        reg_max: int = 16,
+        box_gain: float = 7.5,
+        cls_gain: float = 0.5,
+        dfl_gain: float = 1.5,
+        topk: int = 10,
+        alpha: float = 0.5,
+        beta: float = 6.0,
+    ):
+        self.num_classes = int(num_classes)
+        self.strides = [float(s) for s in strides]
+        self.reg_max = int(reg_max)
+        self.box_gain, self.cls_gain, self.dfl_gain = float(box_gain), float(cls_gain), float(dfl_gain)
+        self.assigner = TaskAlignedAssigner(self.num_classes, topk=topk, alpha=alpha, beta=beta)
+        self.bce = nn.BCEWithLogitsLoss(reduction="none")
+
+    @classmethod
+    def from_model(cls, model: nn.Module, **kwargs) -> SegmentationLoss:
+        """Build the loss for a model exposing ``num_classes`` (or ``nc``) and ``stride``."""
+        nc = getattr(model, "num_classes", None)
+        if nc is None:
+            nc = model.nc
+        stride = model.stride
+        strides = stride.tolist() if isinstance(stride, torch.Tensor) else list(stride)
+        return cls(num_classes=int(nc), strides=strides, **kwargs)
+
+    # ------------------------------------------------------------------ targets
+    @staticmethod
+    def _pad_targets(batch_idx, cls, bboxes, bs: int, scale: torch.Tensor) -> torch.Tensor:
+        """Flat targets -> (B, M, 5) ``cls, x1, y1, x2, y2`` in pixels, zero rows as padding."""
+        n = batch_idx.shape[0]
+        if n == 0:
+            return torch.zeros(bs, 0, 5, device=scale.device)
+        idx = batch_idx.to(scale.device).long()
+        counts = torch.bincount(idx, minlength=bs)
+        out = torch.zeros(bs, int(counts.max()), 5, device=scale.device)
+        rows = torch.cat((cls.view(-1, 1).float(), bboxes.float()), 1).to(scale.device)
+        for i in range(bs):
+            sel = idx == i
+            k = int(counts[i])
+            if k:
+                out[i, :k] = rows[sel]
+        out[..., 1:5] = xywh2xyxy(out[..., 1:5] * scale)
+        return out
+
+    def _decode(self, anchor_points: torch.Tensor, pred_dist: torch.Tensor) -> torch.Tensor:
+        """(B, A, 4*reg_max) logits -> (B, A, 4) xyxy boxes in grid units."""
+        b, a, c = pred_dist.shape
+        proj = torch.arange(self.reg_max, dtype=pred_dist.dtype, device=pred_dist.device)
+        dist = pred_dist.view(b, a, 4, c // 4).softmax(3).matmul(proj)
+        return dist2bbox(dist, anchor_points, xywh=False)
+
+    def _dfl(self, pred_dist: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """Distribution focal loss: (n, 4*reg_max) logits, (n, 4) targets -> (n, 1)."""
+        tl = target.long()
+        tr = tl + 1
+        wl = tr - target
+        wr = 1 - wl
+        logits = pred_dist.view(-1, self.reg_max)
+        loss = F.cross_entropy(logits, tl.view(-1), reduction="none").view(tl.shape) * wl
+        loss = loss + F.cross_entropy(logits, tr.view(-1), reduction="none").view(tl.shape) * wr
+        return loss.mean(-1, keepdim=True)
+
+    # ------------------------------------------------------------------ loss
+    def __call__(self, preds, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        """Compute the loss of one batch.
+
+        Parameters
+        ----------
+        preds : (feats, mask_coeffs, proto)
+            The model's train-mode output: a list of three (B, 4*reg_max + C, H_i, W_i) maps,
+            (B, 32, A) mask coefficients and (B, 32, H/4, W/4) prototypes.
+        batch : dict
+            ``batch_idx`` (N,), ``cls`` (N,) or (N, 1), ``bboxes`` (N, 4) normalised xywh,
+            ``masks`` (B, Hm, Wm) integer overlap maps.
+
+        Returns
+        -------
+        total : () tensor
+            ``sum(components) * B``, to back-propagate.
+        components : (4,) tensor
+            Detached ``box, seg, cls, dfl`` losses after gains (per image).
+        """
+        feats, pred_coeffs, proto = preds
+        device = proto.device
+        loss = torch.zeros(4, device=device)  # box, seg, cls, dfl
+        bs = feats[0].shape[0]
+        no = feats[0].shape[1]
+        flat = torch.cat([f.view(bs, no, -1) for f in feats], 2).float()  # [B, no, A]
+        pred_distri, pred_scores = flat.split((4 * self.reg_max, self.num_classes), 1)
+        pred_distri = pred_distri.permute(0, 2, 1).contiguous()  # [B, A, 4*reg_max]
+        pred_scores = pred_scores.permute(0, 2, 1).contiguous()  # [B, A, C]
+        pred_coeffs = pred_coeffs.permute(0, 2, 1).contiguous().float()  # [B, A, 32]
+        proto = proto.float()
+
+        img_h = feats[0].shape[2] * self.strides[0]
+        img_w = feats[0].shape[3] * self.strides[0]
+        scale = torch.tensor([img_w, img_h, img_w, img_h], device=device, dtype=torch.float32)
+        anchor_points, stride_tensor = make_anchors(feats, self.strides, 0.5)
+        anchor_points, stride_tensor = anchor_points.float(), stride_tensor.float()
+
+        targets = self._pad_targets(batch["batch_idx"], batch["cls"], batch["bboxes"], bs, scale)
+        gt_labels, gt_bboxes = targets.split((1, 4), 2)  # [B, M, 1], [B, M, 4] pixels
+        mask_gt = gt_bboxes.sum(2, keepdim=True).gt(0.0)
+
+        pred_bboxes = self._decode(anchor_points, pred_distri)  # [B, A, 4] grid units
+        _, target_bboxes, target_scores, fg_mask, target_gt_idx = self.assigner(
+            pred_scores.detach().sigmoid(),
+            (pred_bboxes.detach() * stride_tensor).type(gt_bboxes.dtype),
+            anchor_points * stride_tensor,
+            gt_labels,
+            gt_bboxes,
+            mask_gt,
+        )
+        target_scores_sum = max(target_scores.sum(), 1.0)
+
+        loss[2] = self.bce(pred_scores, target_scores.to(pred_scores.dtype)).sum() / target_scores_sum
+
+        if fg_mask.any():
+            weight = target_scores.sum(-1)[fg_mask].unsqueeze(-1)  # [n_pos, 1]
+            target_grid = target_bboxes / stride_tensor
+            iou = bbox_iou(pred_bboxes[fg_mask], target_grid[fg_mask], ciou=True).unsqueeze(-1)
+            loss[0] = ((1.0 - iou) * weight).sum() / target_scores_sum
+            target_ltrb = bbox2dist(anchor_points, target_grid, self.reg_max)
+            loss[3] = (
+                self._dfl(pred_distri[fg_mask], target_ltrb[fg_mask]) * weight
+            ).sum() / target_scores_sum
+            loss[1] = self._mask_loss(
+                batch["masks"].to(device), fg_mask, target_gt_idx, target_bboxes, proto, pred_coeffs, scale
+            )
+        else:
+            loss[1] = loss[1] + (proto * 0).sum() + (pred_coeffs * 0).sum()
+
+        loss[0] *= self.box_gain
+        loss[1] *= self.box_gain
+        loss[2] *= self.cls_gain
+        loss[3] *= self.dfl_gain
+        return loss.sum() * bs, loss.detach()
+
+    def _mask_loss(
+        self,
+        masks: torch.Tensor,
+        fg_mask: torch.Tensor,
+        target_gt_idx: torch.Tensor,
+        target_bboxes: torch.Tensor,
+        proto: torch.Tensor,
+        pred_coeffs: torch.Tensor,
+        scale: torch.Tensor,
+    ) -> torch.Tensor:
+        """Per-positive BCE of ``coeff . proto`` against the assigned instance, inside its box.
+
+        Each positive's pixel loss is averaged over the whole map and divided by its box's normalised
+        area; the result is summed and divided by the number of positives.
+        """
+        _, _, mh, mw = proto.shape
+        if masks.shape[-2:] != (mh, mw):
+            masks = F.interpolate(masks[:, None].float(), (mh, mw), mode="nearest")[:, 0]
+        boxes_norm = target_bboxes / scale  # [B, A, 4] in [0, 1]
+        area_norm = xyxy2xywh(boxes_norm)[..., 2:].prod(-1)  # [B, A]
+        boxes_map = boxes_norm * torch.tensor([mw, mh, mw, mh], device=proto.device, dtype=boxes_norm.dtype)
+        total = proto.new_zeros(())
+        for i in range(fg_mask.shape[0]):
+            fg = fg_mask[i]
+            if not fg.any():
+                total = total + (proto[i] * 0).sum() + (pred_coeffs[i] * 0).sum()
+                continue
+            inst = target_gt_idx[i][fg] + 1  # [n]
+            gt = (masks[i][None] == inst.view(-1, 1, 1).to(masks.dtype)).float()  # [n, mh, mw]
+            logits = torch.einsum("nk,khw->nhw", pred_coeffs[i][fg], proto[i])
+            pix = F.binary_cross_entropy_with_logits(logits, gt, reduction="none")
+            per = crop_mask(pix, boxes_map[i][fg]).mean((1, 2)) / area_norm[i][fg].clamp(min=1e-9)
+            total = total + per.sum()
+        return total / fg_mask.sum()

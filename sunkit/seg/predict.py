@@ -1,0 +1,652 @@
+"""Segmentation inference: a :class:`Predictor` around a trained model, and ``sunkit segment``.
+
+Pipeline of :meth:`Predictor.predict` (MODEL_SPEC §6, ``retina_masks=True``):
+
+1. letterbox the RGB image to ``imgsz`` (aspect kept, grey padding; ``auto`` pads only to a multiple of 32);
+2. forward pass in eval mode: ``preds [1, 4+nc+32, A]`` and ``proto [1, 32, h/4, w/4]``;
+3. NMS: confidence ``conf`` (0.25), best class per box, class-aware, IoU 0.7, at most 300 detections;
+4. boxes mapped back to the original image (padding removed, divided by the gain, clipped);
+5. mask logits ``coeffs · proto`` resampled **at the original image resolution**: each original pixel
+   centre is mapped exactly into the prototype grid and the logits are interpolated bilinearly (the
+   same as cropping the letterbox padding and upsampling with ``align_corners=False``, without the
+   rounding of the padding to whole prototype cells); then cropped by the box (pixel centre inside)
+   and thresholded at logit 0 (sigmoid 0.5). Detections whose mask is empty are dropped.
+
+Class masks: :attr:`SegResult.masks` holds one mask per class. With ``merge="best"`` (default) it is
+the mask of the class's highest-confidence detection: the model is trained with all fragments of a
+class in a capture as ONE instance, so a second detection of the same class is a duplicate or a false
+positive (another head in the background), and keeping it would move the measured disc. With
+``merge="union"`` it is the union of every detection of that class above ``conf``.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from sunkit.errors import CaptureError, DataFileError, ModelError, SunkitError, ValidationError
+from sunkit.io import CLASS_NAMES, LabelInstance, polygons_from_mask, read_color, read_samples, write_labels
+from sunkit.io import write_samples as _write_samples
+from sunkit.seg.letterbox import content_window, letterbox, scale_boxes
+from sunkit.seg.nms import non_max_suppression
+
+__all__ = [
+    "DEFAULT_WEIGHTS",
+    "MERGE_MODES",
+    "SegResult",
+    "Predictor",
+    "crop_to_boxes",
+    "guided_filter",
+    "load_predictor",
+    "masks_in_boxes",
+    "resample_logits",
+    "segment_samples",
+]
+
+logger = logging.getLogger(__name__)
+
+#: The shipped weights (``sunkit/weights/mbla-yolo.pt``).
+DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "mbla-yolo.pt"
+MERGE_MODES = ("best", "union")
+
+
+@dataclass(frozen=True, eq=False)
+class SegResult:
+    """Segmentation of one image, in original image pixels.
+
+    Attributes
+    ----------
+    masks : (C, H, W) bool
+        One mask per dataset class (0 disc_surface, 1 disc_edge); see ``merge``.
+    boxes : (N, 4) float64
+        Detection boxes ``x1, y1, x2, y2`` in original pixels, sorted by descending score.
+    scores : (N,) float64
+        Detection confidences.
+    classes : (N,) int64
+        Dataset class of each detection.
+    instance_masks : (N, H, W) bool
+        Mask of each detection (logit > 0 inside its box).
+    merge : {"best", "union"}
+        How ``masks`` was made from the detections: the best detection per class, or their union.
+    """
+
+    masks: np.ndarray = field(repr=False)
+    boxes: np.ndarray
+    scores: np.ndarray
+    classes: np.ndarray
+    instance_masks: np.ndarray = field(repr=False)
+    merge: str = "best"
+
+    def class_score(self, cls: int) -> float | None:
+        """Highest confidence among the detections of ``cls``; None when the class was not found."""
+        sel = self.classes == cls
+        return float(self.scores[sel].max()) if sel.any() else None
+
+    def to_label_instances(self, *, min_area_px: float = 4.0) -> list[LabelInstance]:
+        """YOLO-seg instances of the class masks, with confidence.
+
+        Each class mask of :attr:`masks` becomes one polygon per connected fragment (the contract's
+        fragments-of-one-region convention), all carrying the class's best detection score, so that
+        rasterising the written labels gives back :attr:`masks` (up to the polygon tracing).
+
+        Parameters
+        ----------
+        min_area_px : float
+            Fragments smaller than this (pixels) are dropped.
+
+        Returns
+        -------
+        list of LabelInstance
+            Polygons normalised to [0, 1] by the image width and height, class order.
+        """
+        out: list[LabelInstance] = []
+        for cls in range(self.masks.shape[0]):
+            score = self.class_score(cls)
+            if score is None or not self.masks[cls].any():
+                continue
+            for poly in polygons_from_mask(self.masks[cls], min_area_px=min_area_px):
+                out.append(LabelInstance(cls, poly, round(score, 5)))
+        return out
+
+    def to_dict(self) -> dict:
+        """Summary row: number of detections, then per class its best score and mask area in pixels."""
+        row: dict = {"n_detections": int(len(self.scores))}
+        for cls in range(self.masks.shape[0]):
+            name = CLASS_NAMES[cls] if cls < len(CLASS_NAMES) else str(cls)
+            row[f"{name}_conf"] = self.class_score(cls)
+            row[f"{name}_area_px"] = int(self.masks[cls].sum())
+        return row
+
+
+def _interp_taps(n_out: int, scale: float, offset: float, lo: int, hi: int):
+    """Bilinear taps from an input grid to output pixel centres: ``(i0, i1, w1)``, each (n_out,).
+
+    Output pixel ``i`` (centre ``i + 0.5``) sits at input position ``(i + 0.5) * scale + offset`` in
+    pixel-edge units; the source is clamped to the centres of input cells ``lo .. hi - 1`` (what
+    cropping the padding and upsampling with ``align_corners=False`` does at the borders). The value at
+    ``i`` is ``(1 - w1) * in[i0] + w1 * in[i1]``.
+    """
+    s = (torch.arange(n_out, dtype=torch.float64) + 0.5) * scale + offset - 0.5  # input pixel-centre units
+    s = s.clamp(lo, hi - 1)
+    i0 = s.floor().long().clamp(lo, hi - 1)
+    i1 = (i0 + 1).clamp(max=hi - 1)
+    return i0, i1, s - i0
+
+
+def _taps(logits: torch.Tensor, ratio, pad, orig_shape, proto_stride: float):
+    _, hp, wp = logits.shape
+    h0, w0 = int(orig_shape[0]), int(orig_shape[1])
+    top, left, bottom, right = content_window(ratio, pad, (h0, w0), scale=1.0 / proto_stride)
+    bottom, right = min(bottom, hp), min(right, wp)
+    ty = _interp_taps(h0, ratio[1] / proto_stride, pad[1] / proto_stride, top, bottom)
+    tx = _interp_taps(w0, ratio[0] / proto_stride, pad[0] / proto_stride, left, right)
+    dev, dt = logits.device, logits.dtype
+    return tuple(t.to(dev) if k < 2 else t.to(dev, dt) for k, t in enumerate(ty)), tuple(
+        t.to(dev) if k < 2 else t.to(dev, dt) for k, t in enumerate(tx))
+
+
+def _bilinear(grid: torch.Tensor, ty, tx) -> torch.Tensor:
+    """Separable bilinear sampling of ``(..., h, w)`` with row taps ``ty`` and column taps ``tx``."""
+    (y0, y1, wy), (x0, x1, wx) = ty, tx
+    cols = grid[..., x0] * (1 - wx) + grid[..., x1] * wx  # [..., h, W']
+    return cols[..., y0, :] * (1 - wy)[:, None] + cols[..., y1, :] * wy[:, None]  # [..., H', W']
+
+
+def resample_logits(
+    logits: torch.Tensor,
+    ratio: tuple[float, float],
+    pad: tuple[float, float],
+    orig_shape: tuple[int, int],
+    *,
+    proto_stride: float = 4.0,
+) -> torch.Tensor:
+    """Resample prototype-grid mask logits to the original image (bilinear, exact letterbox inverse).
+
+    Parameters
+    ----------
+    logits : (N, h, w) float tensor
+        Mask logits on the prototype grid (1/4 of the letterboxed input).
+    ratio, pad
+        Letterbox geometry from :func:`sunkit.seg.letterbox.letterbox`.
+    orig_shape : (H, W)
+        Original image size.
+    proto_stride : float
+        Letterboxed pixels per prototype cell (4).
+
+    Returns
+    -------
+    (N, H, W) float tensor
+        Logits at every original pixel centre. Sampling is clamped to the prototype cells that
+        hold image content (the padding is cropped, as in the reference).
+    """
+    ty, tx = _taps(logits, ratio, pad, orig_shape, proto_stride)
+    return _bilinear(logits, ty, tx)
+
+
+def masks_in_boxes(
+    logits: torch.Tensor,
+    boxes: torch.Tensor,
+    ratio: tuple[float, float],
+    pad: tuple[float, float],
+    orig_shape: tuple[int, int],
+    *,
+    proto_stride: float = 4.0,
+    guide: np.ndarray | None = None,
+    refine: np.ndarray | None = None,
+    radius_px: int = 8,
+    eps: float = 1e-3,
+) -> np.ndarray:
+    """Binary masks at the original resolution, resampled only inside each box.
+
+    Equal to ``crop_to_boxes(resample_logits(logits, ...), boxes) > 0`` but evaluates the bilinear
+    resampling only on the pixels of each box, so many or large detections stay cheap.
+
+    Parameters
+    ----------
+    logits : (N, h, w) float tensor
+        Prototype-grid mask logits.
+    boxes : (N, 4) tensor
+        ``x1, y1, x2, y2`` in original pixels (pixel centre inside ``[x1, x2) x [y1, y2)`` is kept).
+    ratio, pad, orig_shape, proto_stride
+        As for :func:`resample_logits`.
+    guide : (H, W, 3) uint8, optional
+        When given, the mask probabilities are refined with a guided filter (:func:`guided_filter`)
+        using this image before thresholding at 0.5 (experimental; off by default).
+    refine : (N,) bool, optional
+        Which detections to refine with ``guide`` (default all).
+    radius_px, eps
+        Guided-filter window radius (original pixels) and regularisation.
+
+    Returns
+    -------
+    (N, H, W) bool
+    """
+    n = logits.shape[0]
+    h0, w0 = int(orig_shape[0]), int(orig_shape[1])
+    ty, tx = _taps(logits, ratio, pad, orig_shape, proto_stride)
+    out = np.zeros((n, h0, w0), dtype=bool)
+    b = boxes.detach().double().cpu().numpy()
+    for k in range(n):
+        c0, c1 = (int(np.clip(np.ceil(v - 0.5), 0, w0)) for v in (b[k, 0], b[k, 2]))
+        r0, r1 = (int(np.clip(np.ceil(v - 0.5), 0, h0)) for v in (b[k, 1], b[k, 3]))
+        if c1 <= c0 or r1 <= r0:
+            continue
+        if guide is None or (refine is not None and not refine[k]):
+            sub_y = tuple(t[r0:r1] for t in ty)
+            sub_x = tuple(t[c0:c1] for t in tx)
+            out[k, r0:r1, c0:c1] = (_bilinear(logits[k], sub_y, sub_x) > 0).cpu().numpy()  # [h_box, w_box]
+            continue
+        m = 2 * radius_px  # context around the box for the filter windows
+        y0, y1, x0, x1 = max(r0 - m, 0), min(r1 + m, h0), max(c0 - m, 0), min(c1 + m, w0)
+        sub_y = tuple(t[y0:y1] for t in ty)
+        sub_x = tuple(t[x0:x1] for t in tx)
+        prob = torch.sigmoid(_bilinear(logits[k], sub_y, sub_x)).cpu().numpy().astype(np.float32)
+        q = guided_filter(guide[y0:y1, x0:x1], prob, radius_px=radius_px, eps=eps)
+        out[k, r0:r1, c0:c1] = q[r0 - y0 : r1 - y0, c0 - x0 : c1 - x0] > 0.5
+    return out
+
+
+def guided_filter(guide: np.ndarray, src: np.ndarray, *, radius_px: int = 8, eps: float = 1e-3) -> np.ndarray:
+    """Colour guided filter (He, Sun and Tang 2010): edge-aware smoothing of ``src`` following ``guide``.
+
+    Parameters
+    ----------
+    guide : (H, W, 3) uint8
+        Guide image (RGB).
+    src : (H, W) float32
+        Image to filter (mask probabilities in [0, 1]).
+    radius_px : int
+        Window radius in pixels (box of ``2 r + 1``).
+    eps : float
+        Regularisation of the local linear model (guide scaled to [0, 1]).
+
+    Returns
+    -------
+    (H, W) float32
+    """
+    import cv2
+
+    g = guide.astype(np.float32) / 255.0
+    k = (2 * int(radius_px) + 1,) * 2
+
+    def box(a):
+        return cv2.boxFilter(a, -1, k, borderType=cv2.BORDER_REFLECT)
+
+    mean_i = np.stack([box(g[..., c]) for c in range(3)], -1)  # [H, W, 3]
+    mean_p = box(src)
+    cov_ip = np.stack([box(g[..., c] * src) for c in range(3)], -1) - mean_i * mean_p[..., None]
+    var = np.empty(src.shape + (3, 3), np.float32)
+    for a in range(3):
+        for b in range(a, 3):
+            v = box(g[..., a] * g[..., b]) - mean_i[..., a] * mean_i[..., b]
+            var[..., a, b] = var[..., b, a] = v
+    var += eps * np.eye(3, dtype=np.float32)
+    coef = np.linalg.solve(var, cov_ip[..., None])[..., 0]  # [H, W, 3]
+    offset = mean_p - (coef * mean_i).sum(-1)
+    mean_a = np.stack([box(coef[..., c]) for c in range(3)], -1)
+    return (mean_a * g).sum(-1) + box(offset)
+
+
+def crop_to_boxes(masks: torch.Tensor, boxes: torch.Tensor) -> torch.Tensor:
+    """Zero ``(N, H, W)`` masks (or logits) outside their boxes.
+
+    Parameters
+    ----------
+    masks : (N, H, W) tensor
+    boxes : (N, 4) tensor
+        ``x1, y1, x2, y2`` in the pixel units of ``masks``; pixel ``(r, c)`` is kept when its centre
+        ``(c + 0.5, r + 0.5)`` lies in ``[x1, x2) x [y1, y2)``.
+
+    Returns
+    -------
+    (N, H, W) tensor, same dtype
+    """
+    _, h, w = masks.shape
+    cx = torch.arange(w, device=masks.device, dtype=boxes.dtype)[None, None, :] + 0.5
+    cy = torch.arange(h, device=masks.device, dtype=boxes.dtype)[None, :, None] + 0.5
+    x1, y1, x2, y2 = (boxes[:, i, None, None] for i in range(4))
+    inside = (cx >= x1) & (cx < x2) & (cy >= y1) & (cy < y2)
+    return masks * inside
+
+
+class Predictor:
+    """Runs a segmentation model on RGB images and returns masks at the original resolution.
+
+    Parameters
+    ----------
+    model : torch.nn.Module
+        Eval-mode forward ``[1, 3, h, w] -> (preds [1, 4+nc+32, A], proto [1, 32, h/4, w/4])``.
+    device : str
+        Torch device.
+    imgsz : int
+        Letterbox size in pixels (multiple of 32).
+    conf : float
+        Detection confidence threshold.
+    iou : float
+        NMS IoU threshold.
+    max_det : int
+        Maximum detections per image.
+    classes : sequence of int, optional
+        Dataset class of each model output class (e.g. ``[1]`` for an edge-only model); default
+        ``0 .. nc-1``.
+    num_classes : int
+        Number of dataset classes in :attr:`SegResult.masks` (2).
+    merge : {"best", "union"}
+        How the per-class masks are made (module docstring).
+    auto : bool
+        Minimal (stride-multiple) letterbox padding instead of a square canvas.
+    refine_classes : sequence of int
+        Experimental: dataset classes whose mask probabilities are refined with a colour guided filter
+        on the original image before thresholding (:func:`guided_filter`); default none. On the
+        ``train`` card's val split with ground-truth prototypes at 320 px it raised the disc-surface
+        IoU (front 0.956 -> 0.975) and lowered the disc-edge IoU (side 0.498 -> 0.487), hence
+        ``(0,)`` is the only candidate and it is off until a trained model confirms it end to end.
+    refine_radius_px : int, optional
+        Guided-filter radius; default half a prototype cell in original pixels.
+    refine_eps : float
+        Guided-filter regularisation.
+    """
+
+    def __init__(
+        self,
+        model: torch.nn.Module,
+        *,
+        device: str = "cpu",
+        imgsz: int = 640,
+        conf: float = 0.25,
+        iou: float = 0.7,
+        max_det: int = 300,
+        classes: Sequence[int] | None = None,
+        num_classes: int = 2,
+        merge: str = "best",
+        auto: bool = True,
+        refine_classes: Sequence[int] = (),
+        refine_radius_px: int | None = None,
+        refine_eps: float = 1e-3,
+    ) -> None:
+        if merge not in MERGE_MODES:
+            raise ValidationError(f"merge: expected one of {', '.join(MERGE_MODES)}, got {merge!r}")
+        if int(imgsz) != imgsz or imgsz < 32 or imgsz % 32:
+            raise ValidationError(f"imgsz: expected a positive multiple of 32, got {imgsz!r}")
+        if not 0.0 <= conf <= 1.0:
+            raise ValidationError(f"conf: expected a value in [0, 1], got {conf!r}")
+        self.device = torch.device(device)
+        self.model = model.to(self.device).eval()
+        self.imgsz = int(imgsz)
+        self.conf = float(conf)
+        self.iou = float(iou)
+        self.max_det = int(max_det)
+        self.classes = None if classes is None else [int(c) for c in classes]
+        self.num_classes = int(num_classes)
+        self.merge = merge
+        self.auto = bool(auto)
+        self.refine_classes = tuple(int(c) for c in refine_classes)
+        self.refine_radius_px = refine_radius_px
+        self.refine_eps = float(refine_eps)
+
+    def _forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        out = self.model(x)
+        if not (isinstance(out, tuple | list) and len(out) == 2 and out[0].ndim == 3 and out[1].ndim == 4):
+            raise ModelError("model: eval-mode forward must return (preds [B, 4+nc+32, A], proto [B, 32, h, w])")
+        return out[0], out[1]
+
+    @torch.inference_mode()
+    def predict(self, color: np.ndarray) -> SegResult:
+        """Segment one RGB image.
+
+        Parameters
+        ----------
+        color : (H, W, 3) uint8
+            RGB image.
+
+        Returns
+        -------
+        SegResult
+            Masks, boxes and scores in original image pixels.
+        """
+        color = np.asarray(color)
+        if color.ndim != 3 or color.shape[2] != 3 or color.dtype != np.uint8:
+            raise ValidationError(f"color: expected (H, W, 3) uint8 RGB, got {color.shape} {color.dtype}")
+        h0, w0 = color.shape[:2]
+        img, ratio, pad = letterbox(color, (self.imgsz, self.imgsz), auto=self.auto, stride=32)
+        x = torch.from_numpy(np.ascontiguousarray(img)).to(self.device).permute(2, 0, 1)[None].float() / 255.0
+        preds, proto = self._forward(x)
+        nc = preds.shape[1] - 4 - proto.shape[1]
+        det = non_max_suppression(preds.float(), conf=self.conf, iou=self.iou, max_det=self.max_det, nc=nc)[0]
+        mapping = self.classes if self.classes is not None else list(range(nc))
+        if len(mapping) != nc:
+            raise ModelError(f"classes: the model has {nc} output classes, got a mapping of {len(mapping)}")
+        n = det.shape[0]
+        if n:
+            boxes = scale_boxes(det[:, :4].double(), ratio, pad, (h0, w0))
+            p = proto[0].float()
+            logits = (det[:, 6:].float() @ p.reshape(p.shape[0], -1)).reshape(n, *p.shape[1:])  # [N, h/4, w/4]
+            refine = {}
+            if self.refine_classes:  # default radius: half a prototype cell in original pixels
+                cell_px = 4.0 / min(ratio)
+                radius = self.refine_radius_px or max(1, round(cell_px / 2))
+                which = np.array([mapping[int(c)] in self.refine_classes for c in det[:, 5].tolist()])
+                refine = {"guide": color, "refine": which, "radius_px": int(radius), "eps": self.refine_eps}
+            inst_np = masks_in_boxes(logits, boxes, ratio, pad, (h0, w0), **refine)  # [N, H, W] bool
+            keep = inst_np.reshape(n, -1).any(1)
+            inst_np = inst_np[keep]
+            keep_t = torch.from_numpy(keep).to(det.device)
+            boxes_np = boxes[keep_t].cpu().numpy().astype(np.float64)
+            det = det[keep_t]
+            scores_np = det[:, 4].double().cpu().numpy()
+            cls_np = np.array([mapping[int(c)] for c in det[:, 5].tolist()], dtype=np.int64)
+        else:
+            boxes_np = np.zeros((0, 4))
+            scores_np = np.zeros(0)
+            cls_np = np.zeros(0, dtype=np.int64)
+            inst_np = np.zeros((0, h0, w0), dtype=bool)
+        masks = np.zeros((self.num_classes, h0, w0), dtype=bool)
+        for cls in range(self.num_classes):
+            idx = np.nonzero(cls_np == cls)[0]
+            if len(idx) == 0:
+                continue
+            masks[cls] = inst_np[idx[0]] if self.merge == "best" else inst_np[idx].any(0)
+        return SegResult(masks, boxes_np, scores_np, cls_np, inst_np, self.merge)
+
+
+def _meta_get(meta: dict, key: str):
+    if key in meta:
+        return meta[key]
+    for sub in ("config", "train_config", "cfg"):
+        inner = meta.get(sub)
+        if isinstance(inner, dict) and key in inner:
+            return inner[key]
+    return None
+
+
+def load_predictor(
+    weights: str | os.PathLike[str] | None = None,
+    *,
+    device: str = "cpu",
+    imgsz: int | None = None,
+    conf: float = 0.25,
+    iou: float = 0.7,
+    merge: str = "best",
+    refine_classes: Sequence[int] = (),
+) -> Predictor:
+    """Load trained weights into a :class:`Predictor`.
+
+    Parameters
+    ----------
+    weights : path, optional
+        Weights file written by the trainer; default :data:`DEFAULT_WEIGHTS` (the shipped weights).
+    device : str
+        Torch device.
+    imgsz : int, optional
+        Letterbox size; default the training image size stored in the weights (else 640).
+    conf, iou : float
+        Detection confidence and NMS IoU thresholds.
+    merge : {"best", "union"}
+        Per-class mask rule (see :class:`Predictor`).
+    refine_classes : sequence of int
+        Classes refined with the guided filter (experimental, see :class:`Predictor`).
+
+    Returns
+    -------
+    Predictor
+
+    Raises
+    ------
+    ModelError
+        The weights file does not exist or cannot be loaded.
+    """
+    path = Path(DEFAULT_WEIGHTS if weights is None else weights)
+    if not path.is_file():
+        raise ModelError(
+            f"{path}: segmentation weights not found; pass weights=... (--weights FILE), "
+            "or train a model with `sunkit train` and pass its best.pt"
+        )
+    from sunkit.seg.weights import load_weights
+
+    model, meta = load_weights(path)
+    if hasattr(model, "fuse"):
+        model.fuse()  # BatchNorm folded into the convolutions: same eval outputs, faster
+    meta = dict(meta or {})
+    size = imgsz if imgsz is not None else _meta_get(meta, "imgsz")
+    classes = _meta_get(meta, "classes")
+    logger.info("loaded %s (imgsz %s, classes %s)", path, size, classes)
+    return Predictor(
+        model,
+        device=device,
+        imgsz=int(size) if size else 640,
+        conf=conf,
+        iou=iou,
+        classes=classes,
+        merge=merge,
+        refine_classes=refine_classes,
+    )
+
+
+def _label_names(df) -> list[str]:
+    """One unique label file name per row: the colour file's stem, made unique with the row number."""
+    stems = [Path(c).stem for c in df["color"]]
+    counts: dict[str, int] = {}
+    for s in stems:
+        counts[s] = counts.get(s, 0) + 1
+    return [f"{s}.txt" if counts[s] == 1 else f"{s}_row{r}.txt" for s, r in zip(stems, df["row"], strict=True)]
+
+
+def segment_samples(
+    samples_csv: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    weights: str | os.PathLike[str] | None = None,
+    conf: float = 0.25,
+    imgsz: int | None = None,
+    progress: bool = True,
+    device: str = "cpu",
+    merge: str = "best",
+    predictor: Predictor | None = None,
+) -> Path:
+    """Segment every capture of a manifest and write YOLO-seg predictions (``sunkit segment``).
+
+    Writes one label file per capture into ``out_dir`` (``class x1 y1 ... conf`` per fragment of each
+    class mask, see :meth:`SegResult.to_label_instances`), ``out_dir/samples.csv`` (the input manifest
+    with its ``labels`` column pointing at the predictions, all paths relative to ``out_dir``, plus a
+    ``segment_error`` column: '' or why the row has no prediction) and ``out_dir/provenance.json``.
+
+    Parameters
+    ----------
+    samples_csv : path
+        Input manifest (data contract).
+    out_dir : path
+        Output folder (created); must not be the manifest's own folder.
+    weights : path, optional
+        Weights file; default the shipped weights.
+    conf : float
+        Detection confidence threshold.
+    imgsz : int, optional
+        Letterbox size; default from the weights.
+    progress : bool
+        Show a progress bar.
+    device : str
+        Torch device.
+    merge : {"best", "union"}
+        Per-class mask rule.
+    predictor : Predictor, optional
+        Use this predictor instead of loading ``weights`` (``weights`` is then only recorded).
+
+    Returns
+    -------
+    pathlib.Path
+        ``out_dir/samples.csv``.
+
+    Raises
+    ------
+    DataFileError, ManifestError
+        The manifest is missing or unusable as a whole.
+    ModelError
+        The weights cannot be loaded.
+    """
+    from tqdm.auto import tqdm
+
+    from sunkit.provenance import now_utc, write_provenance
+
+    started = now_utc()
+    samples_csv = Path(samples_csv)
+    out = Path(out_dir)
+    df = read_samples(samples_csv, strict=False)
+    if out.resolve() == samples_csv.resolve().parent:
+        raise ValidationError(f"{out}: out_dir must differ from the manifest's folder (it would overwrite {samples_csv.name})")
+    weights_used = None if weights is None else Path(weights)  # recorded in the provenance
+    if predictor is None:
+        weights_used = Path(DEFAULT_WEIGHTS if weights is None else weights)
+        predictor = load_predictor(weights_used, device=device, imgsz=imgsz, conf=conf, merge=merge)
+    out.mkdir(parents=True, exist_ok=True)
+    names = _label_names(df)
+    labels_col: list[str] = []
+    errors: list[str] = []
+    n_found = 0
+    for i, r in enumerate(tqdm(list(df.itertuples(index=False)), desc="segment", disable=not progress)):
+        err = str(getattr(r, "row_error", "") or "")
+        if not err:
+            try:
+                result = predictor.predict(read_color(r.color))
+            except (DataFileError, CaptureError) as e:
+                err = str(e)
+        if err:
+            logger.warning("row %s: no prediction (%s)", r.row, err)
+            labels_col.append("")
+            errors.append(err)
+            continue
+        label_path = out / names[i]
+        instances = result.to_label_instances()
+        write_labels(label_path, instances)
+        n_found += bool(instances)
+        labels_col.append(str(label_path.resolve()))
+        errors.append("")
+    df = df.copy()
+    df["labels"] = labels_col
+    df["segment_error"] = errors
+    csv_path = out / "samples.csv"
+    _write_samples(df.drop(columns=["row_error"], errors="ignore"), csv_path)
+    try:
+        write_provenance(
+            out,
+            inputs={"manifest": samples_csv},
+            parameters={
+                "conf": predictor.conf,
+                "iou": predictor.iou,
+                "imgsz": predictor.imgsz,
+                "merge": predictor.merge,
+                "device": str(predictor.device),
+            },
+            weights=weights_used,
+            started_at=started,
+            finished_at=now_utc(),
+            extra={"captures": len(df), "with_detections": n_found, "failed": sum(bool(e) for e in errors)},
+        )
+    except (OSError, SunkitError) as e:  # provenance is a record, not the result
+        logger.warning("%s: could not write provenance (%s)", out, e)
+    return csv_path

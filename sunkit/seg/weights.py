@@ -1,0 +1,140 @@
+"""Shipped model weights: a small, self-describing file and its loader.
+
+A weights file is a ``torch.save`` of a plain dict (loadable with ``weights_only=True``):
+
+===================  =====================================================================
+key                  meaning
+===================  =====================================================================
+``format``           ``"sunkit-seg-weights/1"``
+``model_state``      the model's ``state_dict`` (EMA weights, float16)
+``variant``          registry name (``mbla-yolo``, ...), ``scale`` (``n``)
+``num_classes``      classes of the head
+``classes``          dataset class of each head class (``[0, 1]``; ``[1]`` for an edge-only model)
+``class_names``      names of the head classes (``["disc_surface", "disc_edge"]``)
+``imgsz``            training image size in pixels (the default inference size)
+``train_config``     the resolved :class:`sunkit.seg.train.TrainConfig` as a dict
+``epochs``           epochs trained; ``wall_time_s`` training time; ``device`` where it ran
+``metrics``          validation metrics of the exported epoch (``{}`` when none were computed)
+``sunkit_version``   package version and ``git_revision`` of the code that trained it
+===================  =====================================================================
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+from pathlib import Path
+
+import torch
+
+from sunkit.errors import DataFileError, ModelError
+
+__all__ = ["WEIGHTS_FORMAT", "default_weights_path", "save_weights", "load_weights", "read_weights_meta"]
+
+WEIGHTS_FORMAT = "sunkit-seg-weights/1"
+_REQUIRED = ("model_state", "variant", "num_classes", "class_names", "imgsz")
+
+
+def default_weights_path() -> Path:
+    """Path of the shipped weights, ``sunkit/weights/mbla-yolo.pt`` (may not exist in a fresh checkout)."""
+    return Path(__file__).resolve().parents[1] / "weights" / "mbla-yolo.pt"
+
+
+def save_weights(state: dict, path: str | Path, *, meta: dict) -> Path:
+    """Write a weights file atomically (temporary file, then ``os.replace``).
+
+    Parameters
+    ----------
+    state : dict
+        A model ``state_dict``; floating-point tensors are stored as float16.
+    path : path
+        Output file.
+    meta : dict
+        The other keys of the table in the module docstring (``variant``, ``num_classes``,
+        ``class_names``, ``imgsz`` required).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    missing = [k for k in _REQUIRED if k != "model_state" and k not in meta]
+    if missing:
+        raise ModelError(f"{path}: weights metadata is missing {', '.join(missing)}")
+    half = {
+        k: (v.detach().half() if v.is_floating_point() else v.detach()).cpu().clone()
+        for k, v in state.items()
+    }
+    payload = {"format": WEIGHTS_FORMAT, **meta, "model_state": half}
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(payload, tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def _read(path: Path) -> dict:
+    """Load a weights file, or a training checkpoint converted to the weights layout."""
+    if not path.is_file():
+        raise DataFileError(f"{path}: weights file not found")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except (RuntimeError, EOFError, ValueError, OSError, pickle.UnpicklingError) as e:
+        raise ModelError(f"{path}: not a readable weights file ({e})") from None
+    if isinstance(payload, dict) and "ema" in payload and "config" in payload:
+        from sunkit.seg.train import checkpoint_to_weights
+
+        payload = checkpoint_to_weights(payload)
+    if not isinstance(payload, dict) or any(k not in payload for k in _REQUIRED):
+        got = sorted(payload) if isinstance(payload, dict) else type(payload).__name__
+        raise ModelError(f"{path}: expected a sunkit weights dict with keys {list(_REQUIRED)}, got {got}")
+    return payload
+
+
+def read_weights_meta(path: str | Path | None = None) -> dict:
+    """Everything in a weights file except the tensors (``path`` defaults to the shipped weights)."""
+    payload = _read(Path(path) if path is not None else default_weights_path())
+    return {k: v for k, v in payload.items() if k != "model_state"}
+
+
+def load_weights(path: str | Path | None = None, *, device: str | torch.device = "cpu"):
+    """Build the model a weights file describes and load its weights (float32, eval mode).
+
+    Parameters
+    ----------
+    path : path, optional
+        Weights file; default :func:`default_weights_path`.  A training checkpoint (``last.pt`` /
+        ``best.pt`` written by :func:`sunkit.seg.train.train`) is accepted too: its EMA weights are used.
+    device : str or torch.device
+        Where to put the model.
+
+    Returns
+    -------
+    model : sunkit.seg.model.SegModel
+        In eval mode, float32.
+    meta : dict
+        The file's metadata (see the module docstring), without the tensors.
+
+    Raises
+    ------
+    DataFileError
+        The file does not exist.
+    ModelError
+        The file is not a sunkit weights file or its tensors do not fit the described model.
+    """
+    from sunkit.seg.model import build_model
+
+    path = Path(path) if path is not None else default_weights_path()
+    payload = _read(path)
+    model = build_model(
+        payload["variant"], num_classes=int(payload["num_classes"]), scale=payload.get("scale", "n")
+    )
+    state = {k: (v.float() if v.is_floating_point() else v) for k, v in payload["model_state"].items()}
+    try:
+        model.load_state_dict(state)
+    except RuntimeError as e:
+        first = str(e).strip().splitlines()[0]
+        raise ModelError(f"{path}: weights do not fit variant {payload['variant']!r} ({first})") from None
+    model.to(device).eval()
+    return model, {k: v for k, v in payload.items() if k != "model_state"}

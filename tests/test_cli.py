@@ -1,0 +1,33 @@
+import subprocess
+import sys
+
+from typer.testing import CliRunner
+
+from sunkit.cli import app
+
+runner = CliRunner()
+
+
+def test_cli_help_lists_contract_commands():
+    res = runner.invoke(app, ["--help"])
+    assert res.exit_code == 0
+    for cmd in ("synth", "segment", "measure", "evaluate", "model-info"):
+        assert cmd in res.output
+
+
+def test_cli_manifest_missing_column_is_one_line_no_traceback(tmp_path):
+    p = tmp_path / "samples.csv"
+    p.write_text("plant_id,view,color\np1,front,c.png\n")
+    proc = subprocess.run([sys.executable, "-m", "sunkit.cli", "measure", str(p), "--out", str(tmp_path / "o"),
+                           "--masks", "labels", "-q"], capture_output=True, text=True)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    assert "missing required column(s) depth, intrinsics" in lines[0]
+
+
+def test_cli_missing_manifest_is_one_line(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "sunkit.cli", "dataset", "verify", str(tmp_path), "--card", "demo"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("sunkit: error: ") and "samples.csv: not found" in proc.stderr

@@ -1,0 +1,228 @@
+"""Tests of sunkit.measure on analytic ray-cast heads: diameter, thickness, invariance, bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from test_measure_helpers import intrinsics, render_head, rotation
+
+from sunkit.errors import ValidationError
+from sunkit.io import Capture
+from sunkit.measure import (
+    MeasureConfig,
+    ViewMeasurement,
+    disc_tilt,
+    fit_ellipse,
+    fuse_plant,
+    load_config,
+    measure_diameter,
+    measure_view,
+    save_config,
+)
+
+INTR = intrinsics(320, 240, 300.0)
+
+
+def _front(center=(0.0, 0.0, 600.0), axis=(0.0, 0.0, -1.0), r=100.0, noise=0.0, seed=0):
+    return render_head(INTR, center=np.array(center), axis=np.array(axis), radius_mm=r, thickness_mm=30.0,
+                       noise_mm=noise, rng=np.random.default_rng(seed))
+
+
+def _side(center=(0.0, 0.0, 900.0), towards_deg=12.0, r=100.0, t=30.0, roll_deg=0.0, noise=0.0, seed=0):
+    axis = rotation([1, 0, 0], towards_deg) @ np.array([0.0, -1.0, 0.0])
+    axis = rotation([0, 0, 1], roll_deg) @ axis
+    return render_head(INTR, center=np.array(center), axis=axis, radius_mm=r, thickness_mm=t, noise_mm=noise,
+                       rng=np.random.default_rng(seed))
+
+
+def test_measure_view_front_disc_200mm_within_half_percent():
+    cap, masks = _front()
+    vm = measure_view(cap, masks, view="front")
+    assert vm.status == "ok" and vm.flags == ""
+    assert vm.diameter_mm == pytest.approx(200.0, rel=0.005)
+    assert math.isnan(vm.thickness_mm)
+    assert vm.tilt_camera_deg == pytest.approx(0.0, abs=0.5)
+
+
+def test_measure_view_front_rotated_disc_keeps_diameter():
+    for ang, ax in ((25.0, [1, 0, 0]), (-20.0, [0, 1, 0]), (15.0, [1, 1, 0])):
+        axis = rotation(ax, ang) @ np.array([0.0, 0.0, -1.0])
+        cap, masks = _front(axis=axis)
+        vm = measure_view(cap, masks, view="front")
+        assert vm.diameter_mm == pytest.approx(200.0, rel=0.006), ang
+        assert vm.tilt_camera_deg == pytest.approx(abs(ang), abs=1.0)
+
+
+def test_measure_view_front_translation_invariant():
+    d = [measure_view(*_front(center=c), view="front").diameter_mm for c in ((0, 0, 600), (60, -40, 650), (-50, 30, 700))]
+    assert np.ptp(d) < 1.5
+
+
+def test_measure_view_front_noise_robust():
+    vm = measure_view(*_front(noise=2.0, seed=3), view="front")
+    assert vm.diameter_mm == pytest.approx(200.0, rel=0.01)
+
+
+def test_measure_view_side_cylinder_thickness_and_diameter():
+    cap, masks = _side()
+    vm = measure_view(cap, masks, view="side")
+    assert vm.status == "ok", vm.error
+    assert vm.thickness_mm == pytest.approx(30.0, rel=0.04)
+    assert vm.diameter_mm == pytest.approx(200.0, rel=0.04)
+    assert vm.axis_source in ("disc", "band")
+
+
+def test_measure_view_side_rotation_and_translation_invariant():
+    t = [
+        measure_view(*_side(center=c, towards_deg=b, roll_deg=r), view="side").thickness_mm
+        for c, b, r in (((0, 0, 900), 12, 0), ((80, 40, 950), 20, 10), ((-60, -30, 850), 6, -8))
+    ]
+    np.testing.assert_allclose(t, 30.0, rtol=0.05)
+
+
+def test_measure_view_side_noise_robust():
+    vm = measure_view(*_side(noise=2.0, seed=4), view="side")
+    assert vm.thickness_mm == pytest.approx(30.0, rel=0.08)
+
+
+def test_measure_view_empty_mask_fails_with_reason():
+    cap, masks = _front()
+    vm = measure_view(cap, np.zeros_like(masks), view="front")
+    assert vm.status == "failed" and "empty" in vm.error
+    assert math.isnan(vm.diameter_mm)
+
+
+def test_measure_view_zero_depth_in_mask_fails_with_reason():
+    cap, masks = _front()
+    depth = cap.depth.copy()
+    depth[masks[0]] = 0
+    vm = measure_view(Capture(cap.color, depth, cap.intrinsics), masks, view="front")
+    assert vm.status == "failed" and "valid depth points" in vm.error
+    assert "too_few_points" in vm.flags and "low_depth_fill" in vm.flags
+
+
+def test_measure_view_side_without_edge_fails_no_edge_visible():
+    cap, masks = _side()
+    masks = masks.copy()
+    masks[1] = False
+    vm = measure_view(cap, masks, view="side")
+    assert vm.status == "failed" and "not visible" in vm.error
+    assert "no_edge_visible" in vm.flags
+
+
+def test_measure_view_nan_like_garbage_depth_never_crashes():
+    cap, masks = _front()
+    rng = np.random.default_rng(7)
+    depth = rng.integers(0, 65535, cap.depth.shape).astype(np.uint16)
+    vm = measure_view(Capture(cap.color, depth, cap.intrinsics), masks, view="front")
+    assert vm.status in ("ok", "failed")
+
+
+def test_measure_view_flags_border_and_keeps_diameter():
+    cap, masks = _front(center=(0.0, 0.0, 230.0))  # a 200 mm disc at 0.23 m is cut by the frame
+    vm = measure_view(cap, masks, view="front")
+    assert "mask_touches_border" in vm.flags
+    assert vm.diameter_mm == pytest.approx(200.0, rel=0.01)  # the cut-off outline is not used
+
+
+def test_measure_view_implausible_size_fails_with_value_in_error():
+    vm = measure_view(*_front(r=20.0, center=(0.0, 0.0, 300.0)), view="front")
+    assert vm.status == "failed" and "implausible_diameter" in vm.flags
+    assert "diameter 40." in vm.error and math.isnan(vm.diameter_mm)
+
+
+def test_measure_view_bad_arguments_raise_validation_error():
+    cap, masks = _front()
+    with pytest.raises(ValidationError, match="view"):
+        measure_view(cap, masks, view="top")
+    with pytest.raises(ValidationError, match="masks must have shape"):
+        measure_view(cap, masks[0], view="front")
+
+
+def test_measure_view_accepts_polygons():
+    from sunkit.io import LabelInstance, polygons_from_mask
+
+    cap, masks = _front()
+    inst = [LabelInstance(0, p) for p in polygons_from_mask(masks[0])]
+    vm = measure_view(cap, masks, view="front", polygons=inst)
+    assert vm.diameter_mm == pytest.approx(200.0, rel=0.005)
+
+
+def test_measure_diameter_ellipse_ignores_dents():
+    phi = np.linspace(0, 2 * np.pi, 2000, endpoint=False)
+    r = np.ones_like(phi)
+    for c in np.linspace(0, 2 * np.pi, 12, endpoint=False):  # petal dents of 8 mm
+        r = np.where(np.abs(np.angle(np.exp(1j * (phi - c)))) < 0.12, 1 - 8 / 110.0, r)
+    xy = np.column_stack([110 * r * np.cos(phi), 100 * r * np.sin(phi)])
+    pts = np.column_stack([xy, np.full(len(xy), 500.0)])
+    res = measure_diameter(pts, normal=np.array([0, 0, -1.0]), envelope_tol_mm=0.5)
+    assert res.ellipse_major_mm == pytest.approx(220.0, rel=0.002)
+    assert res.ellipse_minor_mm == pytest.approx(200.0, rel=0.004)
+    assert res.hull_diameter_mm == pytest.approx(220.0, rel=0.002)
+    assert res.circle_diameter_mm < res.ellipse_major_mm
+
+
+def test_fit_ellipse_recovers_orientation():
+    phi = np.linspace(0, 2 * np.pi, 500, endpoint=False)
+    a, b, th = 80.0, 60.0, np.radians(30)
+    x, y = a * np.cos(phi), b * np.sin(phi)
+    xy = np.column_stack([x * np.cos(th) - y * np.sin(th) + 5, x * np.sin(th) + y * np.cos(th) - 3])
+    (cx, cy, aa, bb, ang), w = fit_ellipse(xy)
+    assert (cx, cy, aa, bb) == pytest.approx((5, -3, 80, 60), abs=1e-6)
+    assert ang == pytest.approx(th, abs=1e-6)
+    assert w.all()
+
+
+def test_disc_tilt_angles():
+    assert disc_tilt(np.array([0, 0, -1.0])) == pytest.approx((0.0, 0.0))
+    cam, hor = disc_tilt(np.array([0, -1.0, -1.0]))  # facing the camera and upwards at 45 deg
+    assert cam == pytest.approx(45.0) and hor == pytest.approx(45.0)
+
+
+def test_fuse_plant_mean_max_and_disagreement():
+    f = ViewMeasurement("p1", "front", diameter_mm=200.0)
+    s = ViewMeasurement("p1", "side", diameter_mm=196.0, thickness_mm=30.0, flags="axis_from_band")
+    pm = fuse_plant([f, s], fuse="mean")
+    assert pm.diameter_mm == pytest.approx(198.0) and pm.thickness_mm == 30.0
+    assert pm.view_diff_mm == pytest.approx(-4.0) and pm.view_diff_pct == pytest.approx(-2.0)
+    assert pm.flags == "side:axis_from_band"
+    assert fuse_plant([f, s], fuse="max").diameter_mm == 200.0
+
+
+def test_fuse_plant_front_uses_side_when_front_outline_hidden():
+    f = ViewMeasurement("p1", "front", diameter_mm=200.0)
+    s = ViewMeasurement("p1", "side", diameter_mm=196.0, thickness_mm=30.0)
+    assert fuse_plant([f, s], fuse="front").diameter_mm == 200.0
+    hidden = ViewMeasurement("p1", "front", diameter_mm=120.0)
+    pm = fuse_plant([hidden, s], fuse="front")
+    assert pm.diameter_mm == 196.0 and "front_outline_occluded" in pm.flags
+
+
+def test_fuse_plant_ignores_failed_views():
+    f = ViewMeasurement("p1", "front", status="failed", error="empty")
+    s = ViewMeasurement("p1", "side", diameter_mm=196.0, thickness_mm=30.0)
+    pm = fuse_plant([f, s])
+    assert pm.diameter_mm == 196.0 and math.isnan(pm.diameter_front_mm) and pm.n_views == 1
+    assert math.isnan(fuse_plant([], plant_id="x").diameter_mm)
+
+
+def test_fuse_plant_rejects_bad_fuse():
+    with pytest.raises(ValidationError, match="fuse"):
+        fuse_plant([], fuse="median")
+
+
+def test_measure_config_yaml_round_trip(tmp_path):
+    cfg = MeasureConfig(sector_deg=3.0, diameter_method="hull")
+    save_config(tmp_path / "m.yaml", cfg)
+    assert load_config(tmp_path / "m.yaml") == cfg
+    with pytest.raises(ValidationError, match="diameter_method"):
+        MeasureConfig(diameter_method="median")
+
+
+def test_view_measurement_to_dict_has_contract_columns():
+    d = measure_view(*_front(), view="front").to_dict()
+    for k in ("plant_id", "view", "diameter_mm", "thickness_mm", "n_points", "status", "error", "flags"):
+        assert k in d
+    assert "params" not in d
