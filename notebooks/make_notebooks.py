@@ -133,7 +133,9 @@ plots.plot_mask_overlay(capture.color, label_masks, title=f"plant {row['plant_id
 ## 2. Measure every capture and fuse the views per plant
 **How large is each head?** `run_measure` back-projects the masked depth pixels to a point cloud in
 mm, cleans and completes it, measures the diameter (front and side views) and the rim thickness (side
-view), and fuses the two diameters per plant (`fuse="mean"`). It writes `views.csv` and `plants.csv`.
+view), and fuses the two diameters per plant (`fuse="front"`: the front view's diameter, the side
+view's as a fallback; `"mean"` is the paper's rule and `"max"` a harvester's safety margin). It writes
+`views.csv` and `plants.csv`.
 """),
     code(MEASURE_CELL),
     md("""
@@ -506,7 +508,7 @@ for _, row in samples[samples["plant_id"] == plant_id].iterrows():
 pd.DataFrame([v.to_dict() for v in views])
 """),
     code("""
-fused = measure.fuse_plant(views, fuse="mean")
+fused = measure.fuse_plant(views, fuse="front")
 truth = stats.read_plants(data_dir / "truth.csv").set_index("plant_id").loc[plant_id]
 traits = ["diameter_mm", "thickness_mm", "diameter_front_mm", "diameter_side_mm"]
 pd.DataFrame({"sunkit": [getattr(fused, k) for k in traits],

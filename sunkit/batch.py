@@ -103,7 +103,7 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 MASK_SOURCES = ("labels", "model")
-FUSE_MODES = ("mean", "max")
+FUSE_MODES = ("front", "mean", "max")
 VIEW_COLUMNS = ("plant_id", "view", "diameter_mm", "thickness_mm", "n_points", "status", "error")
 """The contract's first columns of ``views.csv``; extra measurement columns and the manifest's own
 extra columns follow."""
@@ -692,7 +692,7 @@ def run_measure(
     *,
     masks: str = "labels",
     weights: str | os.PathLike[str] | None = None,
-    fuse: str = "mean",
+    fuse: str = "front",
     workers: int = 1,
     scheduler: str | None = None,
     resume: bool = False,
@@ -713,9 +713,10 @@ def run_measure(
         Masks from the label polygons (oracle segmentation) or from the segmentation model.
     weights : str or PathLike, keyword-only
         Model weights for ``masks="model"`` (default: the shipped weights).
-    fuse : {"mean", "max"}, keyword-only
-        Fusion of the front and side diameters (``mean`` for phenotyping, ``max`` for a harvester's
-        safety margin).
+    fuse : {"front", "mean", "max"}, keyword-only
+        Fusion of the front and side diameters: ``front`` (default: the front view's diameter, the
+        side view's as a fallback; see :func:`sunkit.measure.fuse_plant`), ``mean`` (the paper's
+        phenotyping rule) or ``max`` (a harvester's safety margin).
     workers : int, keyword-only
         1: measure in this process; more: a local Dask cluster of that many spawn-started processes.
     scheduler : str, keyword-only

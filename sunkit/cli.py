@@ -37,6 +37,7 @@ class MaskSource(StrEnum):
 
 
 class Fuse(StrEnum):
+    front = "front"
     mean = "mean"
     max = "max"
 
@@ -109,7 +110,9 @@ def measure(
     out: Annotated[Path, typer.Option("--out", help="Output folder (views.csv, plants.csv).")],
     masks: Annotated[MaskSource, typer.Option("--masks", help="Label polygons (oracle) or the model.")] = MaskSource.model,
     weights: Annotated[Path | None, typer.Option("--weights", help="Model weights (default: shipped).")] = None,
-    fuse: Annotated[Fuse, typer.Option("--fuse", help="mean (phenotyping) or max (safety margin).")] = Fuse.mean,
+    fuse: Annotated[Fuse, typer.Option(
+        "--fuse", help="front (front-view diameter, side as fallback; most accurate), mean (the paper's "
+        "phenotyping rule) or max (harvester safety margin).")] = Fuse.front,
     workers: Annotated[int, typer.Option("--workers", min=1, help="Parallel worker processes.")] = 1,
     scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address.")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Skip captures already measured in OUT.")] = False,

@@ -50,7 +50,7 @@ def run_demo(out_dir: str | Path, *, data_dir: str | Path = "data/demo", progres
         lines.append(f"masks     MBLA-YOLO ({weights.name})")
     views, plants = run_measure(
         data_dir / "samples.csv", out_dir, masks=masks, weights=weights if masks == "model" else None,
-        fuse="mean", progress=progress,
+        fuse="front", progress=progress,
     )
     n_failed = int((views["status"] != "ok").sum())
     lines.append(f"measured  {len(views)} captures ({n_failed} failed), {len(plants)} plants")
@@ -59,4 +59,14 @@ def run_demo(out_dir: str | Path, *, data_dir: str | Path = "data/demo", progres
     for r in metrics[metrics["interval"] == "overall"].itertuples():
         lines.append(f"{r.trait:9s} n={r.n}  MAE={r.mae:.2f} mm  MAPE={r.mape:.2f} %  R2={r.r2:.3f}")
     lines.append(f"files     {out_dir}/views.csv plants.csv metrics.csv report.html")
+    if masks == "model":
+        # the same chain on the label polygons (oracle segmentation), to separate the model's error
+        # from the geometry's
+        oracle = out_dir / "oracle_labels"
+        run_measure(data_dir / "samples.csv", oracle, masks="labels", fuse="front", progress=progress)
+        om = evaluate_run(oracle / "plants.csv", data_dir / "measurements.csv", oracle, truth_csv=data_dir / "truth.csv")
+        lines.append("oracle    the same chain on label masks (segmentation error removed):")
+        for r in om[om["interval"] == "overall"].itertuples():
+            lines.append(f"{r.trait:9s} n={r.n}  MAE={r.mae:.2f} mm  MAPE={r.mape:.2f} %  R2={r.r2:.3f}")
+        lines.append(f"files     {oracle}/")
     return "\n".join(lines)
