@@ -63,6 +63,9 @@ class SegmentationLoss:
         Loss gains; the mask loss uses ``box_gain``.
     topk, alpha, beta : float
         Task-aligned assigner settings.
+    skip_empty_masks : bool
+        Leave positives whose ground-truth mask is empty at prototype resolution out of the mask
+        loss (off: the reference behaviour). Thin rims seen edge-on vanish at 1/4 resolution.
     """
 
     def __init__(
@@ -77,6 +80,7 @@ class SegmentationLoss:
         topk: int = 10,
         alpha: float = 0.5,
         beta: float = 6.0,
+        skip_empty_masks: bool = False,
     ):
         self.num_classes = int(num_classes)
         self.strides = [float(s) for s in strides]
@@ -84,6 +88,7 @@ class SegmentationLoss:
         self.box_gain, self.cls_gain, self.dfl_gain = float(box_gain), float(cls_gain), float(dfl_gain)
         self.assigner = TaskAlignedAssigner(self.num_classes, topk=topk, alpha=alpha, beta=beta)
         self.bce = nn.BCEWithLogitsLoss(reduction="none")
+        self.skip_empty_masks = bool(skip_empty_masks)
 
     @classmethod
     def from_model(cls, model: nn.Module, **kwargs) -> SegmentationLoss:
@@ -240,5 +245,9 @@ class SegmentationLoss:
             logits = torch.einsum("nk,khw->nhw", pred_coeffs[i][fg], proto[i])
             pix = F.binary_cross_entropy_with_logits(logits, gt, reduction="none")
             per = crop_mask(pix, boxes_map[i][fg]).mean((1, 2)) / area_norm[i][fg].clamp(min=1e-9)
+            if self.skip_empty_masks:
+                # a thin instance (a rim seen almost edge-on) can vanish from the 1/4-resolution
+                # target; training its coefficients towards an empty mask teaches "predict nothing"
+                per = per * (gt.flatten(1).amax(1) > 0)
             total = total + per.sum()
         return total / fg_mask.sum()

@@ -122,6 +122,12 @@ class TrainConfig:
         a slow machine.
     progress : bool
         Show a progress bar with the losses.
+    init_weights : str or None
+        Start from these weights (a ``sunkit/weights`` file or a checkpoint; same variant and class
+        count) instead of a random initialisation: a fine-tuning run. The file's sha256 is recorded.
+    skip_empty_masks : bool
+        Leave positives whose mask vanishes at prototype resolution out of the mask loss
+        (see :class:`sunkit.seg.loss.SegmentationLoss`).
     """
 
     data: str = ""
@@ -167,6 +173,8 @@ class TrainConfig:
     time_budget_min: float | None = None
     max_batches: int | None = None
     progress: bool = True
+    init_weights: str | None = None
+    skip_empty_masks: bool = False
     _resolved: dict = field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict:
@@ -450,10 +458,24 @@ def train(config: TrainConfig | dict | str | Path, *, stop_after_epochs: int | N
     from sunkit.seg.model import build_model
 
     model = build_model(cfg.variant, num_classes=nc, scale=cfg.model_scale).to(device)
+    if cfg.init_weights and not cfg.resume:
+        from sunkit.provenance import hash_file
+        from sunkit.seg.weights import load_weights
+
+        init_model, init_meta = load_weights(cfg.init_weights, device="cpu")
+        if init_meta.get("variant") != cfg.variant or int(init_meta.get("num_classes", -1)) != nc:
+            raise ModelError(
+                f"{cfg.init_weights}: init weights are {init_meta.get('variant')} with "
+                f"{init_meta.get('num_classes')} classes; this run is {cfg.variant} with {nc}"
+            )
+        model.load_state_dict(init_model.float().state_dict())
+        cfg._resolved["init_weights_sha256"] = hash_file(cfg.init_weights)
+        del init_model
     for name, p in model.named_parameters():
         if ".dfl" in name or name.startswith("dfl"):
             p.requires_grad_(False)
-    criterion = SegmentationLoss.from_model(model, box_gain=cfg.box, cls_gain=cfg.cls, dfl_gain=cfg.dfl)
+    criterion = SegmentationLoss.from_model(model, box_gain=cfg.box, cls_gain=cfg.cls, dfl_gain=cfg.dfl,
+                                            skip_empty_masks=cfg.skip_empty_masks)
 
     nb = math.ceil(n_train / cfg.batch)
     if cfg.max_batches is not None:
