@@ -156,7 +156,9 @@ def main(argv: list[str] | None = None) -> dict:
 
     model, meta = load_weights(weights, device=ns.device)
     imgsz = int(ns.imgsz or meta["imgsz"])
-    summary: dict = {"data": str(data.resolve()), "weights": str(weights.resolve()), "imgsz": imgsz,
+    command = ["python", "benchmarks/eval_segmentation.py", *(argv if argv is not None else sys.argv[1:])]
+    summary: dict = {"command": " ".join(command),
+                     "data": str(data.resolve()), "weights": str(weights.resolve()), "imgsz": imgsz,
                      "conf": ns.conf, "limit": ns.limit, "refine_surface": ns.refine_surface, "variant": meta.get("variant"),
                      "weights_epochs": meta.get("epochs"), "classes": meta.get("classes")}
     t0 = time.perf_counter()

@@ -5,6 +5,7 @@ Usage::
     .venv/bin/python benchmarks/eval_segmentation.py data/benchmark --out runs/eval_segmentation
     .venv/bin/python benchmarks/write_model_card.py --weights sunkit/weights/mbla-yolo.pt \\
         --summary runs/eval_segmentation/summary.json [--out sunkit/weights/MODEL_CARD.md]
+        [--ceiling runs/seg_resolution_ceiling/summary.json]
 
 Every number in the card comes from the weights file's metadata (written by the trainer), from the
 file itself (size, SHA-256) or from ``summary.json`` (written by ``eval_segmentation.py``), and the card
@@ -45,6 +46,12 @@ def _card_for(samples_csv: str | None) -> dict | None:
     return {"name": None, "file": None, "generator": None, "samples_sha256": digest}
 
 
+def _rel(path) -> str:
+    """A path relative to the repository when it lies inside it."""
+    p = Path(str(path))
+    return str(p.relative_to(ROOT)) if p.is_absolute() and p.is_relative_to(ROOT) else str(p)
+
+
 def _fmt(v, nd=4) -> str:
     if v is None:
         return "n/a"
@@ -60,7 +67,24 @@ def _non_default(cfg: dict) -> dict:
     return {k: v for k, v in cfg.items() if not k.startswith("_") and (k not in defaults or defaults[k] != v)}
 
 
-def build_card(weights: Path, summary: dict | None) -> str:
+def _ceiling_lines(ceiling: dict) -> list[str]:
+    """Table of ``seg_resolution_ceiling.py``: measurement error of a perfect model per input size."""
+    lines = ["### Resolution ceiling (a stand-in that outputs the ground truth through the YOLO-seg head)", "",
+             "Command: `python benchmarks/seg_resolution_ceiling.py data/benchmark --imgsz 320 640 --limit 40` "
+             "(first 40 plants). Prototype logits = per-cell GT coverage on the 1/4 grid, then the real "
+             "predictor, `measure --masks labels` and evaluation vs truth:", "",
+             "| masks | diameter MAPE % | thickness MAPE % | failed views | edge IoU, side views |",
+             "|---|---|---|---|---|"]
+    for k, r in ceiling.items():
+        t = r.get("vs_truth", {})
+        iou = r.get("full_res_iou", {}).get("disc_edge_side", {}).get("mean_iou")
+        name = "ground-truth labels" if k == "oracle_labels" else k.replace("gt_model_", "perfect model at ") + " px"
+        lines.append(f"| {name} | {_fmt(t.get('diameter_mape'), 2)} | {_fmt(t.get('thickness_mape'), 2)} | "
+                     f"{r.get('views_failed')} of {r.get('views')} | {_fmt(iou, 3)} |")
+    return lines + [""]
+
+
+def build_card(weights: Path, summary: dict | None, ceiling: dict | None = None) -> str:
     from sunkit.seg.weights import read_weights_meta
 
     meta = read_weights_meta(weights)
@@ -109,11 +133,12 @@ def build_card(weights: Path, summary: dict | None) -> str:
         bench = _card_for(str(Path(summary["data"]) / "samples.csv")) if summary.get("data") else None
         lines += [
             "## Evaluation",
-            f"Data: `{summary.get('data')}`"
+            f"Data: `{_rel(summary.get('data'))}`"
             + (f" (dataset card `{bench['name']}`)" if bench and bench.get("name") else "")
             + f"; {int(seg.get('n_images', 0))} labelled captures; inference size {summary.get('imgsz')} px"
             + (f"; first {summary['limit']} plants only" if summary.get("limit") else "") + ".",
-            "Command: `python benchmarks/eval_segmentation.py DATA --weights WEIGHTS`.",
+            "Command: `" + (summary.get("command") or f"python benchmarks/eval_segmentation.py {_rel(summary.get('data'))} "
+                            f"--weights {_rel(summary.get('weights'))}") + "`.",
             "",
             "### Segmentation (reference procedure: conf 0.001, IoU 0.7, masks at 1/4 of the letterboxed input)",
             "",
@@ -137,8 +162,8 @@ def build_card(weights: Path, summary: dict | None) -> str:
             lines.append("")
         if "model" in summary:
             lines += ["### End to end (segment, then `measure --masks labels` on the predictions, then evaluate)", "",
-                      "| masks | reference | diameter MAPE % | diameter MAE mm | thickness MAPE % | thickness MAE mm | plants "
-                      "| failed views |", "|---|---|---|---|---|---|---|---|"]
+                      "| masks | reference | diameter MAPE % | diameter MAE mm | thickness MAPE % | thickness MAE mm "
+                      "| plants with diameter / thickness | failed views |", "|---|---|---|---|---|---|---|---|"]
             for tag in ("model", "oracle"):
                 for ref in ("vs_truth", "vs_measurements"):
                     r = summary.get(tag, {}).get(ref)
@@ -146,7 +171,7 @@ def build_card(weights: Path, summary: dict | None) -> str:
                         lines.append(f"| {'model' if tag == 'model' else 'ground-truth labels'} | "
                                      f"{ref.removeprefix('vs_')} | {_fmt(r.get('diameter_mape'), 2)} | "
                                      f"{_fmt(r.get('diameter_mae'), 2)} | {_fmt(r.get('thickness_mape'), 2)} | "
-                                     f"{_fmt(r.get('thickness_mae'), 2)} | {_fmt(r.get('diameter_n'), 0)} | "
+                                     f"{_fmt(r.get('thickness_mae'), 2)} | {_fmt(r.get('diameter_n'), 0)} / {_fmt(r.get('thickness_n'), 0)} | "
                                      f"{summary[tag].get('views_failed')} of {summary[tag].get('views')} |")
             lines.append("")
         t = summary.get("targets") or {}
@@ -156,6 +181,8 @@ def build_card(weights: Path, summary: dict | None) -> str:
                 op = ">=" if k.startswith("mask") else "<="
                 lines.append(f"| {k} | {_fmt(v['value'])} | {op} {v['target']} | {v['met']} |")
             lines.append("")
+    if ceiling:
+        lines += _ceiling_lines(ceiling)
     lines += ["## Limits", "- Trained and evaluated on procedurally generated scenes (sunkit.synth); real captures",
               "  from other cameras, lighting, backgrounds and petal shapes may score lower.", ""]
     return "\n".join(lines)
@@ -166,11 +193,13 @@ def main(argv: list[str] | None = None) -> Path:
     p.add_argument("--weights", default=str(ROOT / "sunkit" / "weights" / "mbla-yolo.pt"))
     p.add_argument("--summary", default=str(ROOT / "runs" / "eval_segmentation" / "summary.json"))
     p.add_argument("--out", default=str(ROOT / "sunkit" / "weights" / "MODEL_CARD.md"))
+    p.add_argument("--ceiling", default=None, help="summary.json of benchmarks/seg_resolution_ceiling.py")
     ns = p.parse_args(argv)
     summary_path = Path(ns.summary)
     summary = json.loads(summary_path.read_text()) if summary_path.is_file() else None
+    ceiling = json.loads(Path(ns.ceiling).read_text()) if ns.ceiling else None
     out = Path(ns.out)
-    out.write_text(build_card(Path(ns.weights).resolve(), summary))
+    out.write_text(build_card(Path(ns.weights).resolve(), summary, ceiling))
     print(f"wrote {out}")
     return out
 

@@ -371,6 +371,10 @@ def test_measure_view_finite_or_clear_failure(view, diameter_mm, thickness_mm, d
         assert result.error
         return
     trait = result.diameter_mm if view == "front" else result.thickness_mm
+    if view == "side" and "thickness_withheld" in result.flags:
+        # too few band points for a thickness: the view still gives its diameter, and says so
+        assert np.isnan(trait) and np.isfinite(result.diameter_mm)
+        return
     assert np.isfinite(trait)
     assert result.n_points > 0
     if "implausible" not in result.flags:  # an unflagged ok row carries a real size
