@@ -164,3 +164,22 @@ def test_loss_box_terms_vanish_for_a_perfect_box_prediction():
     _, items = crit((feats, coeffs, proto), batch)
     # the ten positives are P3 anchors inside the box, whose predicted boxes equal the GT: CIoU 1
     assert items[0].item() < 1e-4
+
+
+def test_loss_skip_empty_masks_drops_instances_vanished_at_quarter_resolution():
+    batch = _one_box_batch()
+    batch["masks"] = torch.zeros_like(batch["masks"])  # the instance's mask vanished at 1/4
+    ref = SegmentationLoss(num_classes=2, strides=[8, 16, 32])
+    skip = SegmentationLoss(num_classes=2, strides=[8, 16, 32], skip_empty_masks=True)
+    _, items_ref = ref(_fake_preds(2, 2), batch)
+    _, items_skip = skip(_fake_preds(2, 2), batch)
+    assert items_ref[1] > 0 and items_skip[1] == 0
+    assert torch.allclose(items_ref[[0, 2, 3]], items_skip[[0, 2, 3]])
+
+
+def test_loss_skip_empty_masks_keeps_visible_masks():
+    ref = SegmentationLoss(num_classes=2, strides=[8, 16, 32])
+    skip = SegmentationLoss(num_classes=2, strides=[8, 16, 32], skip_empty_masks=True)
+    _, a = ref(_fake_preds(2, 2), _one_box_batch())
+    _, b = skip(_fake_preds(2, 2), _one_box_batch())
+    assert torch.allclose(a, b)

@@ -122,3 +122,27 @@ def test_train_config_replace_validates_the_new_value():
     assert cfg.replace(epochs=3).epochs == 3 and cfg.epochs == 100
     with pytest.raises(ValidationError, match="imgsz"):
         cfg.replace(imgsz=100)
+
+
+def test_train_init_weights_starts_from_the_given_weights(samples, tmp_path):
+    from sunkit.seg.weights import load_weights
+
+    train(_cfg(samples, tmp_path / "a"))
+    init, _ = load_weights(tmp_path / "a" / "last.pt")
+    # lr 0: the optimiser cannot move the parameters, so the run ends where it started
+    train(_cfg(samples, tmp_path / "b", init_weights=str(tmp_path / "a" / "last.pt"), optimizer="AdamW",
+               lr0=0.0, warmup_epochs=0.0))
+    ckpt = torch.load(tmp_path / "b" / "last.pt", weights_only=True)
+    assert len(ckpt["config"]["_resolved"]["init_weights_sha256"]) == 64
+    start = dict(init.named_parameters())
+    for name, t in ckpt["model"].items():
+        if name in start:
+            assert torch.allclose(t.float(), start[name].float(), atol=1e-3), name
+
+
+def test_train_init_weights_of_another_variant_raises(samples, tmp_path):
+    from sunkit.errors import ModelError
+
+    train(_cfg(samples, tmp_path / "a"))
+    with pytest.raises(ModelError, match="init weights are mbla-yolo"):
+        train(_cfg(samples, tmp_path / "b", variant="yolo11n-seg", init_weights=str(tmp_path / "a" / "last.pt")))
