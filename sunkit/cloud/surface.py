@@ -582,10 +582,26 @@ def _circle_rms(xy: np.ndarray) -> tuple[float, float]:
     return float(np.median(np.abs(res))), float(r)
 
 
-def _grid_axis(p: np.ndarray, n_steps: int = 11, max_deg: float = 40.0) -> np.ndarray:
-    """Starting axis of a band patch: the direction, perpendicular to the band's long (lateral)
-    direction and within ``max_deg`` of the image plane (a side view looks roughly perpendicular
-    to the head axis), along which the points project best onto a circle (a coarse 1-D search)."""
+def band_frame(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Frame of a rim-band patch seen from the side.
+
+    Parameters
+    ----------
+    p : (N, 3) float64
+        Band points, mm, camera frame.
+
+    Returns
+    -------
+    q : (N, 3) float64
+        The points relative to their centroid, mm.
+    lat : (3,) float64
+        The band's long (lateral) direction: its largest principal axis.
+    v : (3,) float64
+        The viewing direction made perpendicular to ``lat``.
+    w : (3,) float64
+        ``lat x v``: in the image plane, perpendicular to the band, i.e. the head axis of a view
+        taken exactly perpendicular to it.
+    """
     cen = p.mean(0)
     q = p - cen
     _, vecs = np.linalg.eigh(q.T @ q)
@@ -593,7 +609,14 @@ def _grid_axis(p: np.ndarray, n_steps: int = 11, max_deg: float = 40.0) -> np.nd
     view = cen / np.linalg.norm(cen)
     v = view - np.dot(view, lat) * lat
     v /= np.linalg.norm(v)
-    w = cross3(lat, v)
+    return q, lat, v, cross3(lat, v)
+
+
+def _grid_axis(p: np.ndarray, n_steps: int = 11, max_deg: float = 40.0) -> np.ndarray:
+    """Starting axis of a band patch: the direction, perpendicular to the band's long (lateral)
+    direction and within ``max_deg`` of the image plane (a side view looks roughly perpendicular
+    to the head axis), along which the points project best onto a circle (a coarse 1-D search)."""
+    q, lat, v, w = band_frame(p)
     best, best_a = np.inf, w
     sub = q[:: max(1, len(q) // 600)]
     for phi in np.radians(np.linspace(-max_deg, max_deg, n_steps)):

@@ -41,7 +41,7 @@ from sunkit.cloud.project import (
     touches_border,
     valid_depth,
 )
-from sunkit.cloud.surface import _grid_axis, cross3, fit_cylinder, fit_height_surface
+from sunkit.cloud.surface import _grid_axis, band_frame, cross3, fit_cylinder, fit_height_surface
 from sunkit.errors import MeasurementError, ValidationError
 from sunkit.measure.config import MeasureConfig
 from sunkit.measure.diameter import hull_diameter, measure_diameter, plane_coordinates
@@ -380,14 +380,7 @@ def _measure_side(run: _Run) -> dict:
 def _side_axis_candidates(pts: np.ndarray) -> list[np.ndarray]:
     """Axis directions perpendicular to the band's lateral direction, in and +-20 deg out of the
     image plane (a side view looks roughly perpendicular to the head axis)."""
-    cen = pts.mean(0)
-    q = pts - cen
-    _, vecs = np.linalg.eigh(q.T @ q)
-    lat = vecs[:, 2]
-    view = cen / np.linalg.norm(cen)
-    v = view - np.dot(view, lat) * lat
-    v /= np.linalg.norm(v)
-    w = cross3(lat, v)
+    _, _, v, w = band_frame(pts)
     return [np.cos(p) * w + np.sin(p) * v for p in np.radians([0.0, 20.0, -20.0])]
 
 
