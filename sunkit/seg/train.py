@@ -430,15 +430,8 @@ def train(config: TrainConfig | dict | str | Path, *, stop_after_epochs: int | N
 
     classes = list(cfg.classes) if cfg.classes is not None else list(range(len(CLASS_NAMES)))
     nc = len(classes)
-    hyp = AugmentConfig(
-        mosaic=cfg.mosaic,
-        scale=cfg.scale,
-        translate=cfg.translate,
-        hsv_h=cfg.hsv_h,
-        hsv_s=cfg.hsv_s,
-        hsv_v=cfg.hsv_v,
-        fliplr=cfg.fliplr,
-    )
+    # TrainConfig is flat (one YAML level); its augmentation fields carry AugmentConfig's names
+    hyp = AugmentConfig(**{f.name: getattr(cfg, f.name) for f in dataclasses.fields(AugmentConfig)})
     dataset = SegDataset(
         cfg.data,
         split="train",
