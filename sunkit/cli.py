@@ -169,7 +169,7 @@ def model_info(
 def train(
     config: Annotated[Path | None, typer.Option("--config", help="TrainConfig YAML.")] = None,
     data: Annotated[Path | None, typer.Option("--data", help="samples.csv with a split column.")] = None,
-    variant: Annotated[str, typer.Option("--variant")] = "mbla-yolo",
+    variant: Annotated[str | None, typer.Option("--variant", help="Default: the config's, else mbla-yolo.")] = None,
     epochs: Annotated[int | None, typer.Option("--epochs", min=1)] = None,
     imgsz: Annotated[int | None, typer.Option("--imgsz", min=32)] = None,
     out: Annotated[Path | None, typer.Option("--out", help="Run folder.")] = None,
@@ -180,8 +180,7 @@ def train(
     from sunkit.seg.train import train as run_train
 
     cfg = TrainConfig.from_yaml(config) if config else TrainConfig()
-    overrides = {"data": data, "variant": variant if variant != "mbla-yolo" or not config else None,
-                 "epochs": epochs, "imgsz": imgsz, "out": out}
+    overrides = {"data": data, "variant": variant, "epochs": epochs, "imgsz": imgsz, "out": out}
     cfg = cfg.replace(**{k: (str(v) if isinstance(v, Path) else v) for k, v in overrides.items() if v is not None},
                       resume=resume)
     path = run_train(cfg)
