@@ -9,7 +9,11 @@ Usage::
 ``sunkit/weights/mbla-yolo.pt``. Steps, each written under ``--out`` (default ``runs/eval_segmentation``):
 
 1. ``seg_metrics.json``: box and mask P, R, mAP50, mAP50-95 per class (:func:`sunkit.seg.val.validate`
-   on every labelled capture, reference procedure: masks at 1/4 of the letterboxed input);
+   on every labelled capture, reference procedure: one pass, masks at 1/4 of the letterboxed input);
+   and ``seg_metrics_predictor.json``: the same statistics of the deployed predictor's output
+   (:func:`sunkit.seg.val.validate_predictor`: masks at the original resolution, the second pass of a
+   two-pass ``zoom`` predictor included; ``conf`` 0.001, ``max_det`` 30). The issue-6 mask targets are
+   read from the predictor's metrics, the masks the measurement actually uses; both are printed;
 2. ``segment/``: ``sunkit segment`` (:func:`sunkit.seg.predict.segment_samples`: masks at the original
    resolution, YOLO-seg polygons with confidence);
 3. ``measure_model/``: ``sunkit measure --masks labels`` on the predicted labels
@@ -128,6 +132,8 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--no-e2e", action="store_true", help="segmentation metrics only")
     p.add_argument("--card", default=None, help="verify DATA against this dataset card first")
     p.add_argument("--device", default="cpu")
+    p.add_argument("--zoom", choices=("auto", "on", "off"), default="auto",
+                   help="two-pass prediction (default: as the weights were trained)")
     p.add_argument("--refine-surface", action="store_true",
                    help="experimental: guided-filter refinement of the disc-surface masks in segment")
     p.add_argument("--model-card", default=None, metavar="MD",
@@ -138,7 +144,7 @@ def main(argv: list[str] | None = None) -> dict:
     import torch
 
     from sunkit.seg.predict import DEFAULT_WEIGHTS, load_predictor, segment_samples
-    from sunkit.seg.val import validate
+    from sunkit.seg.val import validate, validate_predictor
     from sunkit.seg.weights import load_weights
 
     torch.set_num_threads(2)
@@ -174,9 +180,27 @@ def main(argv: list[str] | None = None) -> dict:
                   f"mAP50 {seg[f'mask_map50_{name}']:.4f} mAP50-95 {seg[f'mask_map_{name}']:.4f} | "
                   f"box mAP50 {seg[f'box_map50_{name}']:.4f}")
 
+    zoom = {"auto": None, "on": True, "off": False}[ns.zoom]
+    refine = (0,) if ns.refine_surface else ()
+    val_predictor = load_predictor(weights, device=ns.device, imgsz=imgsz, conf=0.001, zoom=zoom,
+                                   refine_classes=refine)
+    val_predictor.max_det = 30
+    summary["zoom"] = val_predictor.zoom
+    t0 = time.perf_counter()
+    seg_pred = validate_predictor(val_predictor, samples, progress=True)
+    summary["validate_predictor_s"] = round(time.perf_counter() - t0, 1)
+    summary["segmentation_predictor"] = seg_pred
+    (out / "seg_metrics_predictor.json").write_text(json.dumps(seg_pred, indent=2) + "\n")
+    print(f"deployed predictor (zoom {val_predictor.zoom}), masks at the original resolution:")
+    for name in ("disc_surface", "disc_edge"):
+        if f"mask_map50_{name}" in seg_pred:
+            print(f"  {name:13s} mask P {seg_pred[f'mask_P_{name}']:.4f} R {seg_pred[f'mask_R_{name}']:.4f} "
+                  f"mAP50 {seg_pred[f'mask_map50_{name}']:.4f} mAP50-95 {seg_pred[f'mask_map_{name}']:.4f} | "
+                  f"box mAP50 {seg_pred[f'box_map50_{name}']:.4f}")
+
     if not ns.no_e2e:
-        predictor = load_predictor(weights, device=ns.device, imgsz=imgsz, conf=ns.conf,
-                                   refine_classes=(0,) if ns.refine_surface else ())
+        predictor = load_predictor(weights, device=ns.device, imgsz=imgsz, conf=ns.conf, zoom=zoom,
+                                   refine_classes=refine)
         t0 = time.perf_counter()
         seg_csv = segment_samples(samples, out / "segment", weights=weights, predictor=predictor, progress=True)
         summary["segment_s"] = round(time.perf_counter() - t0, 1)
@@ -188,8 +212,8 @@ def main(argv: list[str] | None = None) -> dict:
         if not ns.no_oracle:
             summary["oracle"] = _measure_and_evaluate(samples, data, out, "oracle", ns.workers, plant_ids)
 
-    checks = {"mask_map50_disc_surface": seg.get("mask_map50_disc_surface"),
-              "mask_map50_disc_edge": seg.get("mask_map50_disc_edge")}
+    checks = {"mask_map50_disc_surface": seg_pred.get("mask_map50_disc_surface"),
+              "mask_map50_disc_edge": seg_pred.get("mask_map50_disc_edge")}
     truth = summary.get("model", {}).get("vs_truth", {})
     checks["diameter_mape"] = truth.get("diameter_mape")
     checks["thickness_mape"] = truth.get("thickness_mape")

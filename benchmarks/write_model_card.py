@@ -153,6 +153,19 @@ def build_card(weights: Path, summary: dict | None, ceiling: dict | None = None)
         vals = [seg.get(k) for k in ("box_P", "box_R", "box_map50", "box_map", "mask_P", "mask_R", "mask_map50",
                                      "mask_map")]
         lines += ["| all | " + " | ".join(_fmt(v, 3) for v in vals) + " |", ""]
+        segp = summary.get("segmentation_predictor")
+        if segp:
+            lines += [f"### Segmentation by the deployed predictor (zoom {summary.get('zoom')}; conf 0.001, IoU 0.7, "
+                      "max 30 detections; masks at the original image resolution); the issue-6 mask targets are "
+                      "read here", "",
+                      "| class | box P | box R | box mAP50 | box mAP50-95 | mask P | mask R | mask mAP50 | mask mAP50-95 |",
+                      "|---|---|---|---|---|---|---|---|---|"]
+            for name in ("disc_surface", "disc_edge"):
+                if f"mask_map50_{name}" in segp:
+                    vals = [segp.get(f"{k}_{name}") for k in ("box_P", "box_R", "box_map50", "box_map", "mask_P",
+                                                               "mask_R", "mask_map50", "mask_map")]
+                    lines.append(f"| {name} | " + " | ".join(_fmt(v, 3) for v in vals) + " |")
+            lines.append("")
         if summary.get("full_res_iou"):
             lines += [f"Mask IoU at the original image resolution (`sunkit segment`, conf {summary.get('conf')}, "
                       "written polygons vs GT labels):", "", "| class, view | mean IoU | min IoU | n |",

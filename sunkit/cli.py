@@ -94,12 +94,17 @@ def segment(
     out: Annotated[Path, typer.Option("--out", help="Output folder for YOLO-seg predictions.")],
     weights: Annotated[Path | None, typer.Option("--weights", help="Model weights (default: shipped).")] = None,
     conf: Annotated[float, typer.Option("--conf", min=0.0, max=1.0, help="Confidence threshold.")] = 0.25,
+    zoom: Annotated[
+        bool | None,
+        typer.Option("--zoom/--no-zoom", help="Two-pass prediction: whole image, then a crop around the head "
+                     "(default: as the weights were trained)."),
+    ] = None,
     quiet: Quiet = False,
 ) -> None:
     """Segment disc surface and disc edge with the MBLA-YOLO model."""
     from sunkit.seg.predict import segment_samples
 
-    path = segment_samples(samples_csv, out, weights=weights, conf=conf, progress=not quiet)
+    path = segment_samples(samples_csv, out, weights=weights, conf=conf, zoom=zoom, progress=not quiet)
     typer.echo(f"wrote {path}")
 
 

@@ -78,6 +78,10 @@ class MeasureConfig:
         (then refitting the band surface with that axis); 0 = off.
     min_outline_points : int
         Band outline points on both boundary planes needed before the axis is corrected from them.
+    axis_search_points : int
+        At most this many band points (an even, deterministic stride through them) enter the
+        band-surface fits of the axis search; the band surface of the chosen axis is then refitted
+        to every point. 0 = every point throughout.
     sector_deg : float
         Azimuth sector width.
     limb_margin_deg : float
@@ -128,6 +132,7 @@ class MeasureConfig:
     thickness_method: str = "planes"
     axis_refine_iters: int = 2
     min_outline_points: int = 15
+    axis_search_points: int = 3000
     sector_deg: float = 4.0
     limb_margin_deg: float = 25.0
     thickness_quantile: float = 0.85
@@ -152,6 +157,8 @@ class MeasureConfig:
             raise ValidationError(
                 f"MeasureConfig.thickness_quantile: expected a value in (0, 1], got {self.thickness_quantile}"
             )
+        if self.axis_search_points < 0:
+            raise ValidationError(f"MeasureConfig.axis_search_points: expected >= 0, got {self.axis_search_points}")
         if self.sector_deg <= 0 or self.erode_px < 0 or self.min_points < 3:
             raise ValidationError("MeasureConfig: sector_deg must be > 0, erode_px >= 0, min_points >= 3")
 

@@ -88,46 +88,78 @@ def _offset_polygon(p: np.ndarray, d: float) -> np.ndarray:
 
 
 def region_boundary_px(
-    mask: np.ndarray, polygons: list[np.ndarray] | None = None, *, offset_px: float = 0.0
+    mask: np.ndarray,
+    polygons: list[np.ndarray] | None = None,
+    *,
+    offset_px: float = 0.0,
+    image_size: tuple[int, int] | None = None,
+    origin: tuple[int, int] = (0, 0),
 ) -> np.ndarray:
     """Sub-pixel boundary of a region, without points on the image border.
 
     Parameters
     ----------
     mask : (H, W) bool
-        The region (used when ``polygons`` is None).
+        The region (used when ``polygons`` is None); a window of the image when ``origin`` is set.
     polygons : list of (K, 2) float or None
         Normalised YOLO-seg polygons of the region (sub-pixel outlines), preferred when given.
     offset_px : float, keyword-only
         Outward shift of polygon outlines (see ``MeasureConfig.boundary_offset_px``).
+    image_size : (int, int) or None, keyword-only
+        ``(width, height)`` of the whole image (default: the mask's own size).
+    origin : (int, int), keyword-only
+        Image pixel ``(x0, y0)`` of the mask's top-left pixel when the mask is a window of the image.
 
     Returns
     -------
     (K, 2) float64
-        (u, v) pixel positions; points within half a pixel of the image border are dropped (there
-        the region is cut by the frame, not outlined).
+        (u, v) pixel positions in the mask's frame; points within half a pixel of the image border
+        are dropped (there the region is cut by the frame, not outlined).
     """
     h, w = mask.shape
+    w_img, h_img = (w, h) if image_size is None else (int(image_size[0]), int(image_size[1]))
+    ox, oy = float(origin[0]), float(origin[1])
     if polygons:
         polys = []
         for p in polygons:
-            px = np.asarray(p, dtype=np.float64).reshape(-1, 2) * (w, h)
-            polys.append(_offset_polygon(px, offset_px) / (w, h))
-        uv = polygon_boundary_px(polys, w, h, step_px=1.0)
+            px = np.asarray(p, dtype=np.float64).reshape(-1, 2) * (w_img, h_img)
+            polys.append(_offset_polygon(px, offset_px) / (w_img, h_img))
+        uv = polygon_boundary_px(polys, w_img, h_img, step_px=1.0)
     else:
-        uv = mask_boundary_px(mask)
-    keep = (uv[:, 0] > 0.0) & (uv[:, 0] < w - 1.0) & (uv[:, 1] > 0.0) & (uv[:, 1] < h - 1.0)
-    return uv[keep]
+        uv = mask_boundary_px(mask) + (ox, oy)
+    keep = (uv[:, 0] > 0.0) & (uv[:, 0] < w_img - 1.0) & (uv[:, 1] > 0.0) & (uv[:, 1] < h_img - 1.0)
+    return uv[keep] - (ox, oy)
+
+
+def _roi(masks: np.ndarray, pad_px: int) -> tuple[int, int, int, int]:
+    """Rows ``y0:y1`` and columns ``x0:x1`` of the masks' union bounding box grown by ``pad_px``
+    (clipped to the image); the whole image when every mask is empty."""
+    _, h, w = masks.shape
+    union = masks.any(0)
+    rows = np.flatnonzero(union.any(1))
+    if len(rows) == 0:
+        return 0, h, 0, w
+    cols = np.flatnonzero(union.any(0))
+    return (max(int(rows[0]) - pad_px, 0), min(int(rows[-1]) + pad_px + 1, h),
+            max(int(cols[0]) - pad_px, 0), min(int(cols[-1]) + pad_px + 1, w))
 
 
 class _Run:
     """Mutable scratch of one measurement (flags collected along the way)."""
 
     def __init__(self, capture, masks, view, cfg, polygons):
-        self.capture = capture
-        self.intr = capture.intrinsics
-        self.depth = capture.depth_mm()
-        self.masks = masks
+        # every step is local to the regions: work in the window around them (an organised image
+        # keeps its geometry under cropping when the principal point moves with the window)
+        h, w = masks.shape[1:]
+        pad = max(16, cfg.outlier_window_px // 2 + cfg.erode_px + 2)
+        y0, y1, x0, x1 = _roi(masks, pad)
+        self.image_size = (w, h)
+        self.origin = (x0, y0)
+        self.border = [touches_border(m) for m in masks]  # against the whole image's border
+        intr = capture.intrinsics
+        self.intr = replace(intr, cx=intr.cx - x0, cy=intr.cy - y0, width=x1 - x0, height=y1 - y0)
+        self.depth = capture.depth[y0:y1, x0:x1].astype(np.float64) * intr.mm_per_unit
+        self.masks = masks[:, y0:y1, x0:x1]
         self.view = view
         self.cfg = cfg
         self.polygons = polygons
@@ -140,12 +172,13 @@ class _Run:
         if name not in self.flags:
             self.flags.append(name)
 
-    def region_checks(self, mask: np.ndarray, name: str) -> None:
+    def region_checks(self, cls: int) -> None:
+        mask = self.masks[cls]
         n = int(mask.sum())
         self.fill_fraction = float(np.count_nonzero(valid_depth(self.depth[mask])) / n) if n else 0.0
         if self.fill_fraction < self.cfg.min_fill:
             self.flag("low_depth_fill")
-        if touches_border(mask):
+        if self.border[cls]:
             self.flag("mask_touches_border")
 
     def interior_points(self, mask: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -170,7 +203,8 @@ class _Run:
     def boundary(self, mask: np.ndarray, cls: int) -> np.ndarray:
         if cls not in self._boundary:
             polys = _class_polygons(self.polygons, cls)
-            self._boundary[cls] = region_boundary_px(mask, polys, offset_px=self.cfg.boundary_offset_px)
+            self._boundary[cls] = region_boundary_px(mask, polys, offset_px=self.cfg.boundary_offset_px,
+                                                     image_size=self.image_size, origin=self.origin)
         return self._boundary[cls]
 
 
@@ -207,7 +241,7 @@ def _measure_front(run: _Run) -> dict:
     S = run.masks[SURFACE]
     if not S.any():
         raise MeasurementError("the disc_surface mask is empty (0 px): no disc surface to measure")
-    run.region_checks(S, "disc_surface")
+    run.region_checks(SURFACE)
     pts, inl = run.interior_points(S, "disc_surface")
     run.n_points = len(pts)
     surf = fit_height_surface(pts, degree=2 if cfg.surface == "quadric" else 1, iters=cfg.robust_iters)
@@ -270,7 +304,7 @@ def _measure_side(run: _Run) -> dict:
     if not E.any():
         run.flag("no_edge_visible")
         raise MeasurementError("no disc_edge pixels in the side view: the rim band is not visible")
-    run.region_checks(E, "disc_edge")
+    run.region_checks(EDGE)
     pts, inl = run.interior_points(E, "disc_edge")
     run.n_points = len(pts)
     cen = pts.mean(0)
@@ -292,6 +326,10 @@ def _measure_side(run: _Run) -> dict:
             # too few band points to find the axis from the band alone: the silhouette diameter is
             # still reported, the thickness is withheld (NaN, flagged)
             withhold = len(pts) < cfg.min_band_points_axis
+        # the axis search fits the band surface many times: an even subset of the points suffices
+        # there, and the band of the chosen axis is refitted to all of them below
+        step = -(-len(pts) // cfg.axis_search_points) if cfg.axis_search_points else 1
+        sp = pts[::step]
         cands = [disc_axis] if disc_axis is not None else []
         if source == "band":
             cands.append(fit_cylinder(pts, taper=taper).axis if cfg.axis_refine_iters == 0 else _grid_axis(pts))
@@ -301,17 +339,17 @@ def _measure_side(run: _Run) -> dict:
         rays = pixel_rays(uv, run.intr) if uv is not None else None
         if rays is not None and len(cands) > 2:
             # screen the starting axes cheaply (fixed-axis fit, no tilt search), refine the best two
-            pre = [_outline_score(fit_cylinder(pts, axis=a0), rays, pts, cfg, tol) for a0 in cands]
+            pre = [_outline_score(fit_cylinder(sp, axis=a0), rays, sp, cfg, tol) for a0 in cands]
             keep = sorted(np.argsort(pre)[::-1][:2].tolist())
             cands = [cands[i] for i in keep]
         best = None
         for i, a0 in enumerate(cands):
-            b, score = _refine_band(pts, a0, rays, cfg, tol, taper, trusted=disc_axis is not None and i == 0)
+            b, score = _refine_band(sp, a0, rays, cfg, tol, taper, trusted=disc_axis is not None and i == 0)
             if disc_axis is not None and i > 0:
                 score = score / 1.2  # the disc normal wins unless the outline clearly disagrees
             if best is None or score > best[1]:
                 best = (b, score)
-        band = best[0]
+        band = best[0] if step == 1 else fit_cylinder(pts, axis=best[0].axis, taper=taper)
         axis = band.axis
         # orient the axis out of the disc face (towards the disc surface region) when known
         ref = disc_axis

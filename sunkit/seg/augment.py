@@ -23,6 +23,7 @@ __all__ = [
     "AugmentConfig",
     "mosaic4",
     "letterbox_sample",
+    "zoom_sample",
     "random_affine",
     "augment_hsv",
     "fliplr",
@@ -49,6 +50,17 @@ class AugmentConfig:
         Hue, saturation and value jitter gains.
     fliplr : float
         Probability of a horizontal flip.
+    zoom : float
+        Probability of a head-centred zoom crop (:func:`zoom_sample`) instead of the mosaic or
+        letterbox path: the training images of a two-pass (``zoom``) predictor, which looks at the
+        whole image first and then at a square crop around the head.  0 (default) is the reference
+        pipeline.
+    zoom_min, zoom_max : float
+        Side of the zoom crop as a multiple of the head box's long side, drawn from
+        ``U(zoom_min, zoom_max)``; the predictor's crop margin lies inside this range.
+    zoom_jitter : float
+        Shift of the crop centre from the head box centre, a fraction of the crop side drawn from
+        ``U(-zoom_jitter, zoom_jitter)`` on each axis.
     """
 
     mosaic: float = 1.0
@@ -58,6 +70,10 @@ class AugmentConfig:
     hsv_s: float = 0.7
     hsv_v: float = 0.4
     fliplr: float = 0.5
+    zoom: float = 0.0
+    zoom_min: float = 1.05
+    zoom_max: float = 1.9
+    zoom_jitter: float = 0.1
 
 
 def mosaic4(
@@ -140,6 +156,65 @@ def letterbox_sample(
     img = cv2.copyMakeBorder(img, top, bottom, left, right, cv2.BORDER_CONSTANT, value=(PAD_VALUE,) * 3)
     masks = np.pad(masks, ((0, 0), (top, bottom), (left, right)))
     return img, classes, masks
+
+
+def zoom_sample(
+    img: np.ndarray,
+    classes: np.ndarray,
+    polygons: list[list[np.ndarray]],
+    imgsz: int,
+    rng: np.random.Generator,
+    *,
+    margin: tuple[float, float] = (1.05, 1.9),
+    jitter: float = 0.1,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A square crop around all instances of a full-resolution image, resized to ``imgsz``.
+
+    The crop is cut by :func:`sunkit.seg.letterbox.crop_square` (grey 114 outside the image) and
+    resized like the letterbox (``INTER_LINEAR``), exactly as the two-pass predictor cuts its second
+    pass; the masks are rasterised from the polygons directly at the output resolution (exact).
+
+    Parameters
+    ----------
+    img : (H, W, 3) uint8
+        Image at its original resolution.
+    classes : (n,) int64
+    polygons : list of n lists of (k, 2) float arrays
+        Fragments of each instance in original pixel coordinates.
+    imgsz : int
+        Output side in pixels.
+    rng : numpy.random.Generator
+        Draws the crop side factor ``U(*margin)`` and the centre shift ``U(-jitter, jitter)`` (x, y).
+    margin : (float, float)
+        Range of the crop side as a multiple of the long side of the instances' union box.
+    jitter : float
+        Range of the centre shift as a fraction of the crop side.
+
+    Returns
+    -------
+    (imgsz, imgsz, 3) uint8, (n,) int64, (n, imgsz, imgsz) bool
+        With no instance the image is letterboxed instead.
+    """
+    from sunkit.io import rasterize_polygons
+    from sunkit.seg.letterbox import crop_square
+
+    pts = [p for frags in polygons for p in frags if len(p)]
+    if not pts:
+        h, w = img.shape[:2]
+        return letterbox_sample(img, classes, np.zeros((len(classes), h, w), bool), imgsz)
+    allp = np.concatenate(pts)
+    (x0, y0), (x1, y1) = allp.min(0), allp.max(0)
+    side = max(x1 - x0, y1 - y0, 8.0) * rng.uniform(*margin)
+    cx = (x0 + x1) / 2 + rng.uniform(-jitter, jitter) * side
+    cy = (y0 + y1) / 2 + rng.uniform(-jitter, jitter) * side
+    crop, (ox, oy) = crop_square(img, (cx, cy), side)
+    k = imgsz / crop.shape[0]
+    out = cv2.resize(crop, (imgsz, imgsz), interpolation=cv2.INTER_LINEAR)
+    masks = np.zeros((len(classes), imgsz, imgsz), dtype=bool)
+    for i, frags in enumerate(polygons):
+        if frags:
+            masks[i] = rasterize_polygons([(p - [ox, oy]) * k for p in frags], imgsz, imgsz)
+    return out, np.asarray(classes, dtype=np.int64), masks
 
 
 def _resize_mask(m: np.ndarray, w: int, h: int) -> np.ndarray:

@@ -33,6 +33,7 @@ from sunkit.seg.augment import (
     letterbox_sample,
     mosaic4,
     random_affine,
+    zoom_sample,
 )
 
 __all__ = ["SegDataset", "collate", "build_dataloader"]
@@ -62,7 +63,8 @@ class SegDataset(Dataset):
         Base seed of the per-sample augmentation.
     cache : bool
         Decode and resize every image once, up front, and keep it in memory (recommended on a CPU:
-        workers forked afterwards share the cache).
+        workers forked afterwards share the cache).  With ``hyp.zoom > 0`` the images are kept at
+        their original resolution, which the zoom crops need.
     mask_ratio : int
         Downsampling of the overlap map (4: prototype resolution).
     progress : bool
@@ -106,6 +108,8 @@ class SegDataset(Dataset):
         self.seed = int(seed)
         self.mask_ratio = int(mask_ratio)
         self.epoch = 0
+        # zoom crops cut the original image, so it is kept (and resized on load for the other paths)
+        self._native = self.augment and self.hyp.zoom > 0
         self._cache: list | None = None
         if cache:
             self._cache = [
@@ -125,14 +129,20 @@ class SegDataset(Dataset):
         self.hyp = replace(self.hyp, mosaic=0.0)
 
     # ------------------------------------------------------------------ loading
-    def _read(self, i: int) -> tuple[np.ndarray, np.ndarray, list[list[np.ndarray]]]:
-        """Decoded image resized to long side ``imgsz`` plus its merged instances as polygons."""
-        img = read_color(self.color_files[i])
+    def _resize(self, img: np.ndarray) -> np.ndarray:
         h0, w0 = img.shape[:2]
         r = self.imgsz / max(h0, w0)
         if r != 1:
             w, h = max(1, round(w0 * r)), max(1, round(h0 * r))
             img = cv2.resize(img, (w, h), interpolation=cv2.INTER_LINEAR)  # as the letterbox
+        return img
+
+    def _read(self, i: int) -> tuple[np.ndarray, np.ndarray, list[list[np.ndarray]]]:
+        """Decoded image (resized to long side ``imgsz`` unless zoom crops need it whole) plus its
+        merged instances as normalised polygons."""
+        img = read_color(self.color_files[i])
+        if not self._native:
+            img = self._resize(img)
         cls, polys = [], []
         for c, insts in merge_fragments(read_labels(self.label_files[i])).items():
             if c in self.classes:
@@ -143,6 +153,8 @@ class SegDataset(Dataset):
     def load(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Sample ``i`` resized to long side ``imgsz``: image (h, w, 3) uint8, classes (n,), masks (n, h, w) bool."""
         img, cls, polys = self._cache[i] if self._cache is not None else self._read(i)
+        if self._native:
+            img = self._resize(img)
         h, w = img.shape[:2]
         size = np.array([w, h], dtype=np.float64)
         masks = np.zeros((len(cls), h, w), dtype=bool)
@@ -155,7 +167,14 @@ class SegDataset(Dataset):
         rng = np.random.default_rng((self.seed, self.epoch, int(index)))
         hyp = self.hyp
         s = self.imgsz
-        if self.augment and rng.random() < hyp.mosaic:
+        if self.augment and hyp.zoom > 0 and rng.random() < hyp.zoom:
+            img0, cls, polys = self._cache[index] if self._cache is not None else self._read(index)
+            size = np.array(img0.shape[1::-1], dtype=np.float64)
+            img, cls, masks = zoom_sample(
+                img0, cls, [[p * size for p in frags] for frags in polys], s, rng,
+                margin=(hyp.zoom_min, hyp.zoom_max), jitter=hyp.zoom_jitter,
+            )
+        elif self.augment and rng.random() < hyp.mosaic:
             others = rng.integers(0, len(self), size=3)
             tiles = [self.load(index)] + [self.load(int(j)) for j in others]
             img, cls, masks = mosaic4(tiles, s, rng)

@@ -32,6 +32,7 @@ __all__ = [
     "points_to_letterbox",
     "points_from_letterbox",
     "content_window",
+    "crop_square",
 ]
 
 
@@ -145,6 +146,41 @@ def letterbox(
         value = color if isinstance(color, int | np.integer) else color[0]
     out = cv2.copyMakeBorder(image, top, bottom, left, right, cv2.BORDER_CONSTANT, value=value)
     return out, ratio, (float(left), float(top))
+
+
+def crop_square(
+    image: np.ndarray, center_xy: tuple[float, float], side_px: float, *, color: int = 114
+) -> tuple[np.ndarray, tuple[int, int]]:
+    """Cut a square of ``round(side_px)`` pixels centred near ``center_xy``; outside the image is ``color``.
+
+    Parameters
+    ----------
+    image : (H, W, 3) uint8
+    center_xy : (float, float)
+        Crop centre in image pixels (x right, y down).
+    side_px : float
+        Crop side in pixels (at least 1).
+    color : int
+        Fill value where the square leaves the image.
+
+    Returns
+    -------
+    crop : (S, S, 3) uint8
+        ``S = max(1, round(side_px))``.
+    origin : (int, int)
+        Image coordinates ``(x0, y0)`` of the crop's top-left pixel edge: crop pixel ``(u, v)`` is image
+        pixel ``(u + x0, v + y0)``.
+    """
+    image = np.asarray(image)
+    side = max(1, int(round(float(side_px))))
+    x0 = int(round(center_xy[0] - side / 2))
+    y0 = int(round(center_xy[1] - side / 2))
+    h, w = image.shape[:2]
+    out = np.full((side, side, *image.shape[2:]), color, dtype=image.dtype)
+    sx0, sy0, sx1, sy1 = max(x0, 0), max(y0, 0), min(x0 + side, w), min(y0 + side, h)
+    if sx1 > sx0 and sy1 > sy0:
+        out[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = image[sy0:sy1, sx0:sx1]
+    return out, (x0, y0)
 
 
 def _check_boxes(boxes: np.ndarray, name: str = "boxes") -> np.ndarray:

@@ -12,6 +12,14 @@ Pipeline of :meth:`Predictor.predict` (MODEL_SPEC §6, ``retina_masks=True``):
    rounding of the padding to whole prototype cells); then cropped by the box (pixel centre inside)
    and thresholded at logit 0 (sigmoid 0.5). Detections whose mask is empty are dropped.
 
+Two-pass ("zoom") prediction, for weights trained with zoom crops
+(:attr:`sunkit.seg.augment.AugmentConfig.zoom`): the pass above finds the head in the whole image;
+a square crop around it (side ``zoom_margin`` x the long side of the head box, cut by
+:func:`sunkit.seg.letterbox.crop_square`) is segmented by a second pass, and its masks and boxes are
+placed back into the original image. At 320 px a whole 640x480 image leaves a 10 mm rim at 1 m about
+0.75 prototype cells high; the crop magnifies the head about 3.5x, so the thin rim survives. When
+the first pass finds nothing, its (empty) result is returned.
+
 Class masks: :attr:`SegResult.masks` holds one mask per class. With ``merge="best"`` (default) it is
 the mask of the class's highest-confidence detection: the model is trained with all fragments of a
 class in a capture as ONE instance, so a second detection of the same class is a duplicate or a false
@@ -33,7 +41,7 @@ import torch
 from sunkit.errors import CaptureError, DataFileError, ModelError, SunkitError, ValidationError
 from sunkit.io import CLASS_NAMES, LabelInstance, polygons_from_mask, read_color, read_samples, write_labels
 from sunkit.io import write_samples as _write_samples
-from sunkit.seg.letterbox import content_window, letterbox, scale_boxes
+from sunkit.seg.letterbox import content_window, crop_square, letterbox, scale_boxes
 from sunkit.seg.nms import non_max_suppression
 
 __all__ = [
@@ -43,6 +51,7 @@ __all__ = [
     "Predictor",
     "crop_to_boxes",
     "guided_filter",
+    "head_box",
     "load_predictor",
     "masks_in_boxes",
     "resample_logits",
@@ -351,6 +360,10 @@ class Predictor:
         Guided-filter radius; default half a prototype cell in original pixels.
     refine_eps : float
         Guided-filter regularisation.
+    zoom : bool
+        Two-pass prediction (module docstring); for weights trained with zoom crops.
+    zoom_margin : float
+        Side of the second-pass crop as a multiple of the head box's long side.
     """
 
     def __init__(
@@ -369,6 +382,8 @@ class Predictor:
         refine_classes: Sequence[int] = (),
         refine_radius_px: int | None = None,
         refine_eps: float = 1e-3,
+        zoom: bool = False,
+        zoom_margin: float = 1.4,
     ) -> None:
         if merge not in MERGE_MODES:
             raise ValidationError(f"merge: expected one of {', '.join(MERGE_MODES)}, got {merge!r}")
@@ -389,6 +404,10 @@ class Predictor:
         self.refine_classes = tuple(int(c) for c in refine_classes)
         self.refine_radius_px = refine_radius_px
         self.refine_eps = float(refine_eps)
+        if not zoom_margin >= 1.0:
+            raise ValidationError(f"zoom_margin: expected a number >= 1, got {zoom_margin!r}")
+        self.zoom = bool(zoom)
+        self.zoom_margin = float(zoom_margin)
 
     def _forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         out = self.model(x)
@@ -413,6 +432,18 @@ class Predictor:
         color = np.asarray(color)
         if color.ndim != 3 or color.shape[2] != 3 or color.dtype != np.uint8:
             raise ValidationError(f"color: expected (H, W, 3) uint8 RGB, got {color.shape} {color.dtype}")
+        first = self._predict_once(color)
+        if not self.zoom:
+            return first
+        box = head_box(first)
+        if box is None:
+            return first
+        side = max(box[2] - box[0], box[3] - box[1]) * self.zoom_margin
+        crop, (x0, y0) = crop_square(color, ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2), side)
+        second = self._predict_once(crop)
+        return _paste(second, (x0, y0), color.shape[:2])
+
+    def _predict_once(self, color: np.ndarray) -> SegResult:
         h0, w0 = color.shape[:2]
         img, ratio, pad = letterbox(color, (self.imgsz, self.imgsz), auto=self.auto, stride=32)
         x = torch.from_numpy(np.ascontiguousarray(img)).to(self.device).permute(2, 0, 1)[None].float() / 255.0
@@ -455,6 +486,50 @@ class Predictor:
         return SegResult(masks, boxes_np, scores_np, cls_np, inst_np, self.merge)
 
 
+def head_box(result: SegResult, *, grow: float = 0.25) -> np.ndarray | None:
+    """Box of the head in a first-pass result: the top detection joined with the best detection of
+    each other class whose box meets it (grown by ``grow`` of its size on each side).
+
+    Returns
+    -------
+    (4,) float64 xyxy in image pixels, or None when there is no detection.
+    """
+    if len(result.scores) == 0:
+        return None
+    top = result.boxes[0].copy()
+    w, h = top[2] - top[0], top[3] - top[1]
+    near = top + np.array([-w, -h, w, h]) * grow
+    out = top.copy()
+    for cls in np.unique(result.classes):
+        i = int(np.flatnonzero(result.classes == cls)[0])  # detections are sorted by score
+        b = result.boxes[i]
+        if b[0] < near[2] and b[2] > near[0] and b[1] < near[3] and b[3] > near[1]:
+            out = np.array([min(out[0], b[0]), min(out[1], b[1]), max(out[2], b[2]), max(out[3], b[3])])
+    return out
+
+
+def _paste(res: SegResult, origin: tuple[int, int], shape: tuple[int, int]) -> SegResult:
+    """A result computed on a crop whose top-left pixel is image pixel ``origin``, moved into an
+    image of ``shape`` (H, W): masks cut to the image, boxes shifted and clipped; detections left
+    with an empty mask are dropped."""
+    h0, w0 = shape
+    x0, y0 = origin
+    side_h, side_w = res.masks.shape[1:]
+    sx0, sy0, sx1, sy1 = max(x0, 0), max(y0, 0), min(x0 + side_w, w0), min(y0 + side_h, h0)
+
+    def place(m: np.ndarray) -> np.ndarray:
+        out = np.zeros((m.shape[0], h0, w0), dtype=bool)
+        if sx1 > sx0 and sy1 > sy0:
+            out[:, sy0:sy1, sx0:sx1] = m[:, sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0]
+        return out
+
+    inst = place(res.instance_masks)
+    keep = inst.reshape(len(inst), h0 * w0).any(1)
+    boxes = res.boxes[keep] + np.array([x0, y0, x0, y0], dtype=np.float64)
+    boxes = np.clip(boxes, 0, [w0, h0, w0, h0])
+    return SegResult(place(res.masks), boxes, res.scores[keep], res.classes[keep], inst[keep], res.merge)
+
+
 def _meta_get(meta: dict, key: str):
     if key in meta:
         return meta[key]
@@ -474,6 +549,7 @@ def load_predictor(
     iou: float = 0.7,
     merge: str = "best",
     refine_classes: Sequence[int] = (),
+    zoom: bool | None = None,
 ) -> Predictor:
     """Load trained weights into a :class:`Predictor`.
 
@@ -491,6 +567,9 @@ def load_predictor(
         Per-class mask rule (see :class:`Predictor`).
     refine_classes : sequence of int
         Classes refined with the guided filter (experimental, see :class:`Predictor`).
+    zoom : bool, optional
+        Two-pass prediction (see :class:`Predictor`); default: on when the weights were trained with
+        zoom crops (``zoom > 0`` in their training config).
 
     Returns
     -------
@@ -515,7 +594,9 @@ def load_predictor(
     meta = dict(meta or {})
     size = imgsz if imgsz is not None else _meta_get(meta, "imgsz")
     classes = _meta_get(meta, "classes")
-    logger.info("loaded %s (imgsz %s, classes %s)", path, size, classes)
+    if zoom is None:
+        zoom = float(_meta_get(meta, "zoom") or 0.0) > 0
+    logger.info("loaded %s (imgsz %s, classes %s, zoom %s)", path, size, classes, zoom)
     return Predictor(
         model,
         device=device,
@@ -525,6 +606,7 @@ def load_predictor(
         classes=classes,
         merge=merge,
         refine_classes=refine_classes,
+        zoom=zoom,
     )
 
 
@@ -548,6 +630,7 @@ def segment_samples(
     device: str = "cpu",
     merge: str = "best",
     predictor: Predictor | None = None,
+    zoom: bool | None = None,
 ) -> Path:
     """Segment every capture of a manifest and write YOLO-seg predictions (``sunkit segment``).
 
@@ -576,6 +659,8 @@ def segment_samples(
         Per-class mask rule.
     predictor : Predictor, optional
         Use this predictor instead of loading ``weights`` (``weights`` is then only recorded).
+    zoom : bool, optional
+        Two-pass prediction (:class:`Predictor`); default as the weights were trained.
 
     Returns
     -------
@@ -602,7 +687,7 @@ def segment_samples(
     weights_used = None if weights is None else Path(weights)  # recorded in the provenance
     if predictor is None:
         weights_used = Path(DEFAULT_WEIGHTS if weights is None else weights)
-        predictor = load_predictor(weights_used, device=device, imgsz=imgsz, conf=conf, merge=merge)
+        predictor = load_predictor(weights_used, device=device, imgsz=imgsz, conf=conf, merge=merge, zoom=zoom)
     out.mkdir(parents=True, exist_ok=True)
     names = _label_names(df)
     labels_col: list[str] = []

@@ -101,6 +101,10 @@ class TrainConfig:
         Loss gains (the mask loss uses ``box``).
     mosaic, scale, translate, hsv_h, hsv_s, hsv_v, fliplr : float
         Augmentation strengths (see :class:`sunkit.seg.augment.AugmentConfig`).
+    zoom, zoom_min, zoom_max, zoom_jitter : float
+        Head-centred zoom crops for a two-pass predictor (:class:`sunkit.seg.augment.AugmentConfig`);
+        weights trained with ``zoom > 0`` make :func:`sunkit.seg.predict.load_predictor` default to
+        the two-pass (zoom) prediction.
     amp : bool
         Mixed precision; only ever used on CUDA.
     threads : int
@@ -164,6 +168,10 @@ class TrainConfig:
     hsv_s: float = 0.7
     hsv_v: float = 0.4
     fliplr: float = 0.5
+    zoom: float = 0.0
+    zoom_min: float = 1.05
+    zoom_max: float = 1.9
+    zoom_jitter: float = 0.1
     amp: bool = True
     threads: int = 2
     cache: bool = True
@@ -250,6 +258,12 @@ class TrainConfig:
             raise bad("close_mosaic", "an integer >= 0")
         if self.time_budget_min is not None and self.time_budget_min <= 0:
             raise bad("time_budget_min", "a positive number of minutes or null")
+        if not 0.0 <= self.zoom <= 1.0:
+            raise bad("zoom", "a probability in [0, 1]")
+        if not 0.0 < self.zoom_min <= self.zoom_max:
+            raise bad("zoom_min", "a positive number <= zoom_max")
+        if not 0.0 <= self.zoom_jitter < 0.5:
+            raise bad("zoom_jitter", "a fraction in [0, 0.5)")
 
 
 # ---------------------------------------------------------------------------------------------- pieces

@@ -41,7 +41,7 @@ from sunkit.seg.metrics import MetricAccumulator
 from sunkit.seg.nms import non_max_suppression
 from sunkit.seg.predict import crop_to_boxes
 
-__all__ = ["validate", "batch_shapes", "load_val_image"]
+__all__ = ["validate", "validate_predictor", "batch_shapes", "load_val_image"]
 
 logger = logging.getLogger(__name__)
 
@@ -115,6 +115,23 @@ def _targets(instances, shape0, ratio, pad, canvas_hw, class_ids):
         masks.append(rasterize_polygons([p / 4.0 for p in polys], hm, wm))
     if not boxes:
         return np.zeros((0, 4)), np.zeros(0, int), np.zeros((0, hm, wm), bool)
+    return np.array(boxes, float), np.array(classes, int), np.stack(masks)
+
+
+def _targets_full(instances, shape0, class_ids):
+    """GT of one image at its original resolution: boxes (n, 4) px, dataset classes (n,), masks (n, H, W)."""
+    h0, w0 = shape0
+    boxes, classes, masks = [], [], []
+    for cls, frags in merge_fragments(instances).items():
+        if cls not in class_ids:
+            continue
+        polys = [i.polygon * [w0, h0] for i in frags]
+        pts = np.concatenate(polys)
+        boxes.append([*np.clip(pts.min(0), 0, [w0, h0]), *np.clip(pts.max(0), 0, [w0, h0])])
+        classes.append(cls)
+        masks.append(rasterize_polygons(polys, h0, w0))
+    if not boxes:
+        return np.zeros((0, 4)), np.zeros(0, int), np.zeros((0, h0, w0), bool)
     return np.array(boxes, float), np.array(classes, int), np.stack(masks)
 
 
@@ -259,4 +276,69 @@ def validate(
                 )
     finally:
         model.train(was_training)
+    return acc.compute()
+
+
+def validate_predictor(
+    predictor,
+    samples_csv: str | os.PathLike[str],
+    *,
+    split: str | None = None,
+    max_images: int | None = None,
+    progress: bool = False,
+) -> dict[str, float]:
+    """Box and mask metrics of a :class:`sunkit.seg.predict.Predictor`'s output at the original resolution.
+
+    The statistics and matching are those of :func:`validate` (MODEL_SPEC §7), but the predictions
+    are what the deployed predictor returns, and what the measurement uses: per-detection masks
+    resampled to the original image (and, for a two-pass ``zoom`` predictor, from the second pass),
+    compared with the ground-truth polygons rasterised at the original resolution. Build the
+    predictor with the validation settings (``conf=0.001``, ``iou=0.7``); ``max_det`` bounds the
+    memory of the full-resolution masks (30 is plenty for two classes with one instance each).
+
+    Parameters
+    ----------
+    predictor : sunkit.seg.predict.Predictor
+    samples_csv : path
+        Manifest (data contract); rows with a blank ``labels`` column are skipped.
+    split : str or None
+        Rows whose ``split`` equals this; None takes every labelled row.
+    max_images : int, optional
+        Use only the first ``max_images`` rows (manifest order).
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    dict of float
+        The keys of :func:`validate`.
+
+    Raises
+    ------
+    ValidationError
+        No labelled rows in the split, or an image whose size disagrees with its intrinsics.
+    """
+    from tqdm.auto import tqdm
+
+    df = read_samples(samples_csv)
+    df = df[df["labels"] != ""]
+    if split is not None:
+        df = df[df["split"] == split]
+    if max_images is not None:
+        df = df.iloc[: int(max_images)]
+    if len(df) == 0:
+        raise ValidationError(f"{samples_csv}: no labelled rows with split {split!r} to validate on")
+    ids = sorted(set(predictor.classes if predictor.classes is not None else range(predictor.num_classes)))
+    acc = MetricAccumulator(names={c: CLASS_NAMES[c] if c < len(CLASS_NAMES) else str(c) for c in ids})
+    for row in tqdm(list(df.itertuples(index=False)), desc="val (predictor)", disable=not progress):
+        image = read_color(row.color)
+        h0, w0 = image.shape[:2]
+        if (h0, w0) != _image_shape(row):
+            raise ValidationError(f"{row.color}: image is {w0}x{h0} but its intrinsics disagree")
+        res = predictor.predict(image)
+        gb, gc, gm = _targets_full(read_labels(row.labels), (h0, w0), set(ids))
+        acc.update(
+            pred_boxes=res.boxes, pred_conf=res.scores, pred_cls=res.classes, pred_masks=res.instance_masks,
+            gt_boxes=gb, gt_cls=gc, gt_masks=gm,
+        )
     return acc.compute()

@@ -1,0 +1,196 @@
+"""Two-pass (zoom) segmentation: the crop geometry, the zoom training samples, the predictor's second
+pass and the full-resolution validation of a predictor."""
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from sunkit.errors import ValidationError
+from sunkit.io import Capture, Intrinsics, LabelInstance, rasterize_labels, write_capture, write_labels
+from sunkit.seg.augment import AugmentConfig, zoom_sample
+from sunkit.seg.letterbox import crop_square
+from sunkit.seg.predict import Predictor, SegResult, _paste, head_box
+from sunkit.seg.train import TrainConfig
+from sunkit.seg.val import validate_predictor
+
+H0, W0 = 480, 640
+
+
+def test_crop_square_maps_pixels_and_fills_outside():
+    img = np.arange(H0 * W0 * 3, dtype=np.uint32).reshape(H0, W0, 3).astype(np.uint8)
+    crop, (x0, y0) = crop_square(img, (100.3, 200.0), 50.4)
+    assert crop.shape == (50, 50, 3) and (x0, y0) == (75, 175)
+    np.testing.assert_array_equal(crop, img[175:225, 75:125])
+    # a square leaving the image at the top-left: the outside is grey, the inside still maps exactly
+    crop, (x0, y0) = crop_square(img, (5.0, 10.0), 40)
+    assert (x0, y0) == (-15, -10)
+    assert (crop[:10] == 114).all() and (crop[:, :15] == 114).all()
+    np.testing.assert_array_equal(crop[10:, 15:], img[0:30, 0:25])
+
+
+def _square(x0, y0, x1, y1):
+    return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
+
+
+def test_zoom_sample_frames_the_instances_and_rasterises_exactly():
+    img = np.zeros((H0, W0, 3), np.uint8)
+    img[200:260, 300:380] = 255  # the instance, 80 x 60 px
+    polys = [[_square(300, 200, 380, 260)]]
+    rng = np.random.default_rng(0)
+    out, cls, masks = zoom_sample(img, np.array([0]), polys, 160, rng, margin=(2.0, 2.0), jitter=0.0)
+    assert out.shape == (160, 160, 3) and masks.shape == (1, 160, 160) and cls.tolist() == [0]
+    # crop side 160 px (2 x the long side): the 80 px instance fills half the output, centred
+    cols = np.flatnonzero(masks[0].any(0))
+    rows = np.flatnonzero(masks[0].any(1))
+    assert (cols[0], cols[-1] + 1, rows[0], rows[-1] + 1) == (40, 120, 50, 110)
+    # the mask lies on the bright pixels, with nothing outside
+    assert (out[masks[0]] == 255).all() and (out[~masks[0]] == 0).all()
+    # the same generator state gives the same sample
+    a = zoom_sample(img, np.array([0]), polys, 160, np.random.default_rng(3))
+    b = zoom_sample(img, np.array([0]), polys, 160, np.random.default_rng(3))
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[2], b[2])
+
+
+def test_zoom_sample_without_instances_letterboxes():
+    img = np.full((H0, W0, 3), 7, np.uint8)
+    out, cls, masks = zoom_sample(img, np.zeros(0, np.int64), [], 64, np.random.default_rng(0))
+    assert out.shape == (64, 64, 3) and len(cls) == 0 and masks.shape == (0, 64, 64)
+
+
+def test_train_config_rejects_bad_zoom_fields():
+    with pytest.raises(ValidationError, match="zoom"):
+        TrainConfig(data="x.csv", zoom=1.5).validate()
+    with pytest.raises(ValidationError, match="zoom_min"):
+        TrainConfig(data="x.csv", zoom=0.5, zoom_min=2.0, zoom_max=1.5).validate()
+    assert set(AugmentConfig.__dataclass_fields__) <= set(TrainConfig.__dataclass_fields__)
+
+
+def _result(boxes, classes, scores, shape=(40, 40)):
+    n = len(boxes)
+    inst = np.zeros((n, *shape), bool)
+    for k, (x1, y1, x2, y2) in enumerate(boxes):
+        inst[k, int(y1) : int(y2), int(x1) : int(x2)] = True
+    masks = np.zeros((2, *shape), bool)
+    for c in (0, 1):
+        idx = [k for k in range(n) if classes[k] == c]
+        if idx:
+            masks[c] = inst[idx[0]]
+    return SegResult(masks, np.array(boxes, float).reshape(-1, 4), np.array(scores, float),
+                     np.array(classes, np.int64), inst)
+
+
+def test_head_box_joins_the_nearby_best_detection_of_each_class_only():
+    res = _result([[10, 10, 20, 20], [12, 19, 22, 24], [30, 30, 38, 38], [0, 0, 2, 2]], [0, 1, 1, 0],
+                  [0.9, 0.8, 0.7, 0.6])
+    np.testing.assert_allclose(head_box(res), [10, 10, 22, 24])
+    far = _result([[10, 10, 20, 20], [30, 30, 38, 38]], [0, 1], [0.9, 0.8])
+    np.testing.assert_allclose(head_box(far), [10, 10, 20, 20])
+    assert head_box(_result([], [], [])) is None
+
+
+def test_paste_moves_a_crop_result_into_the_image_and_cuts_the_outside():
+    crop = _result([[0, 0, 10, 10], [30, 30, 40, 40]], [0, 1], [0.9, 0.8], shape=(40, 40))
+    out = _paste(crop, (-5, 20), (50, 30))  # crop pixel (u, v) is image pixel (u - 5, v + 20)
+    assert out.masks.shape == (2, 50, 30)
+    np.testing.assert_array_equal(out.masks[0], np.pad(np.ones((10, 5), bool), ((20, 20), (0, 25))))
+    # the second detection lands at x 25..35, y 50..60: outside a 50-row image, so it is dropped
+    assert out.classes.tolist() == [0] and out.scores.tolist() == [0.9]
+    np.testing.assert_allclose(out.boxes, [[0, 20, 5, 30]])
+
+
+class ContentModel(nn.Module):
+    """Stand-in network that finds its boxes in the input: red pixels are class 0, green class 1.
+
+    Prototypes are the 4x4-pooled colour indicators minus 1/2, so a region narrower than half a
+    prototype cell vanishes from the masks, as a thin rim does from a real model at low resolution.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self.dummy = nn.Parameter(torch.zeros(1))
+
+    def forward(self, x):
+        b, _, h, w = x.shape
+        red = (x[:, 0] > 0.5) & (x[:, 1] < 0.5)
+        green = (x[:, 1] > 0.5) & (x[:, 0] < 0.5)
+        proto = torch.zeros(b, 32, h // 4, w // 4)
+        proto[:, 0] = 10 * (F.avg_pool2d(red[:, None].float(), 4)[:, 0] - 0.5)
+        proto[:, 1] = 10 * (F.avg_pool2d(green[:, None].float(), 4)[:, 0] - 0.5)
+        cols = []
+        for cls, ind in ((0, red[0]), (1, green[0])):
+            col = torch.zeros(4 + 2 + 32)
+            ys, xs = torch.nonzero(ind, as_tuple=True)
+            if len(xs):
+                x1, y1, x2, y2 = xs.min().item(), ys.min().item(), xs.max().item() + 1, ys.max().item() + 1
+                col[:4] = torch.tensor([(x1 + x2) / 2, (y1 + y2) / 2, x2 - x1, y2 - y1], dtype=torch.float32)
+                col[4 + cls] = 0.9 - 0.1 * cls
+                col[6 + cls] = 1.0
+            cols.append(col)
+        return torch.stack(cols, 1)[None].repeat(b, 1, 1), proto
+
+
+def _thin_rim_scene():
+    """A 640x480 image: a red disc of radius 40 px over a green rim band only 8 px high."""
+    t = np.linspace(0, 2 * np.pi, 128, endpoint=False)
+    disc = np.stack([300 + 40 * np.cos(t), 236 + 40 * np.sin(t)], 1) / [W0, H0]
+    band = _square(262, 278, 338, 286) / [W0, H0]
+    labels = [LabelInstance(0, disc), LabelInstance(1, band)]
+    gt = rasterize_labels(labels, H0, W0)
+    color = np.zeros((H0, W0, 3), np.uint8)
+    color[gt[0]] = (255, 0, 0)
+    color[gt[1]] = (0, 255, 0)
+    return color, gt, labels
+
+
+def _iou(a, b):
+    return (a & b).sum() / max((a | b).sum(), 1)
+
+
+def test_zoom_pass_recovers_a_rim_that_one_pass_loses():
+    color, gt, _ = _thin_rim_scene()
+    one = Predictor(ContentModel(), imgsz=128).predict(color)
+    two = Predictor(ContentModel(), imgsz=128, zoom=True).predict(color)
+    # one pass: the 8 px band is 1.6 px in the 128 px letterbox, under half a prototype cell
+    assert not one.masks[1].any()
+    assert _iou(two.masks[1], gt[1]) > 0.6
+    assert _iou(two.masks[0], gt[0]) > max(0.9, _iou(one.masks[0], gt[0]))
+    # boxes come back in original pixels
+    np.testing.assert_allclose(two.boxes[two.classes == 1][0], [262, 278, 338, 286], atol=1.5)
+
+
+def test_zoom_predictor_without_detection_returns_the_empty_first_pass():
+    res = Predictor(ContentModel(), imgsz=128, zoom=True).predict(np.zeros((H0, W0, 3), np.uint8))
+    assert len(res.scores) == 0 and not res.masks.any()
+
+
+def test_predictor_rejects_a_zoom_margin_below_one():
+    with pytest.raises(ValidationError, match="zoom_margin"):
+        Predictor(ContentModel(), imgsz=128, zoom=True, zoom_margin=0.5)
+
+
+def _write_scene(root):
+    root.mkdir(parents=True, exist_ok=True)
+    color, _, labels = _thin_rim_scene()
+    intr = Intrinsics(width=W0, height=H0, fx=600.0, fy=600.0, cx=W0 / 2, cy=H0 / 2)
+    write_capture(Capture(color, np.full((H0, W0), 500, np.uint16), intr), root / "c.png", root / "d.png",
+                  root / "i.json")
+    write_labels(root / "l.txt", labels)
+    pd.DataFrame([{"plant_id": "p0", "view": "side", "color": "c.png", "depth": "d.png", "intrinsics": "i.json",
+                   "labels": "l.txt", "split": "val"}]).to_csv(root / "samples.csv", index=False)
+    return root / "samples.csv"
+
+
+def test_validate_predictor_scores_full_resolution_masks(tmp_path):
+    csv = _write_scene(tmp_path / "scene")
+    one = validate_predictor(Predictor(ContentModel(), imgsz=128, conf=0.001), csv)
+    two = validate_predictor(Predictor(ContentModel(), imgsz=128, conf=0.001, zoom=True), csv)
+    assert one["n_images"] == 1 and one["n_instances"] == 2
+    assert two["mask_map50_disc_surface"] == pytest.approx(0.995) and two["mask_map50_disc_edge"] == pytest.approx(0.995)
+    # one pass: the rim's mask is empty, so the predictor drops that detection altogether
+    assert one["mask_map50_disc_edge"] == 0.0 and one["box_map50_disc_edge"] == 0.0
+    with pytest.raises(ValidationError, match="no labelled rows"):
+        validate_predictor(Predictor(ContentModel(), imgsz=128), csv, split="train")
