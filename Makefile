@@ -9,7 +9,7 @@ DEB_LIBS := libusb-1.0-0 libgl1 libgomp1
 # test workers: 2 cores here
 PYTEST_WORKERS ?= 2
 
-.PHONY: all demo test lab lint sysdeps venv clean bench
+.PHONY: all demo test lab lint sysdeps venv clean bench weights
 
 all: test
 
@@ -46,6 +46,14 @@ lint: $(STAMP)
 
 lab: $(STAMP)
 	$(VENV)/bin/jupyter lab notebooks/
+
+# the shipped segmentation weights from scratch: train card, stage 1, stage 2 (zoom fine-tune), export
+# (about 2 h on a 2-core CPU; the model card is then `benchmarks/eval_segmentation.py --model-card`)
+weights: $(STAMP)
+	@if [ ! -f data/train/samples.csv ]; then $(VENV)/bin/sunkit dataset build train --out data/train; fi
+	$(PY) -m sunkit.seg.train --config sunkit/weights/mbla-yolo.stage1.train.yaml --export runs/train_mbla/mbla-yolo-stage1.pt
+	$(PY) -m sunkit.seg.train --config sunkit/weights/mbla-yolo.train.yaml
+	$(PY) -c "from sunkit.seg.train import export_weights; export_weights('runs/train_zoom/last.pt', 'sunkit/weights/mbla-yolo.pt')"
 
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/run_all.py

@@ -134,6 +134,8 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--device", default="cpu")
     p.add_argument("--zoom", choices=("auto", "on", "off"), default="auto",
                    help="two-pass prediction (default: as the weights were trained)")
+    p.add_argument("--merge", choices=("best", "union"), default="best",
+                   help="per-class mask rule of segment (sunkit.seg.predict.MERGE_MODES)")
     p.add_argument("--refine-surface", action="store_true",
                    help="experimental: guided-filter refinement of the disc-surface masks in segment")
     p.add_argument("--model-card", default=None, metavar="MD",
@@ -165,7 +167,7 @@ def main(argv: list[str] | None = None) -> dict:
     command = ["python", "benchmarks/eval_segmentation.py", *(argv if argv is not None else sys.argv[1:])]
     summary: dict = {"command": " ".join(command),
                      "data": str(data.resolve()), "weights": str(weights.resolve()), "imgsz": imgsz,
-                     "conf": ns.conf, "limit": ns.limit, "refine_surface": ns.refine_surface, "variant": meta.get("variant"),
+                     "conf": ns.conf, "merge": ns.merge, "limit": ns.limit, "refine_surface": ns.refine_surface, "variant": meta.get("variant"),
                      "weights_epochs": meta.get("epochs"), "classes": meta.get("classes")}
     t0 = time.perf_counter()
     seg = validate(model, samples, split=None, imgsz=imgsz, batch=8, device=ns.device, classes=meta["classes"],
@@ -200,7 +202,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     if not ns.no_e2e:
         predictor = load_predictor(weights, device=ns.device, imgsz=imgsz, conf=ns.conf, zoom=zoom,
-                                   refine_classes=refine)
+                                   merge=ns.merge, refine_classes=refine)
         t0 = time.perf_counter()
         seg_csv = segment_samples(samples, out / "segment", weights=weights, predictor=predictor, progress=True)
         summary["segment_s"] = round(time.perf_counter() - t0, 1)

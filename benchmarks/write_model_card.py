@@ -117,11 +117,19 @@ def build_card(weights: Path, summary: dict | None, ceiling: dict | None = None)
         yaml.safe_dump(_non_default(cfg), sort_keys=True).rstrip(),
         "```",
         "",
-        "Reproduce with `python -m sunkit.seg.train --config CONFIG.yaml --export sunkit/weights/mbla-yolo.pt`",
-        "where CONFIG.yaml holds the fields above (the full resolved config is inside the weights file,",
+        "Reproduce with `make weights` (the recipe files `sunkit/weights/mbla-yolo*.train.yaml`), or",
+        "`python -m sunkit.seg.train --config CONFIG.yaml --export sunkit/weights/mbla-yolo.pt` where",
+        "CONFIG.yaml holds the fields above (the full resolved config is inside the weights file,",
         "`sunkit.seg.weights.read_weights_meta(path)['train_config']`).",
         "",
     ]
+    init_sha = (cfg.get("_resolved") or {}).get("init_weights_sha256")
+    if cfg.get("init_weights"):
+        lines[-1:-1] = [
+            f"This run fine-tuned the weights in `{cfg['init_weights']}` as they were when it started"
+            + (f" (sha256 `{init_sha}`)" if init_sha else "")
+            + ": the stage-1 run of `sunkit/weights/mbla-yolo.stage1.train.yaml`; `make weights` runs both stages.",
+        ]
     vm = meta.get("metrics") or {}
     if vm:
         lines += ["Validation metrics of the exported epoch (trainer's `val` split, reference procedure):", "",

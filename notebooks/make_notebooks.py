@@ -38,8 +38,10 @@ def params(text: str):
     return cell
 
 
-def notebook(cells) -> nbformat.NotebookNode:
+def notebook(cells, stem: str = "nb") -> nbformat.NotebookNode:
     nb = new_notebook(cells=list(cells))
+    for i, cell in enumerate(nb.cells):  # stable ids: regenerating gives the same file
+        cell["id"] = f"{stem[:2]}-{i:02d}"
     nb.metadata["kernelspec"] = {"display_name": "Python 3 (ipykernel)", "language": "python", "name": "python3"}
     nb.metadata["language_info"] = {"name": "python"}
     return nb
@@ -276,7 +278,7 @@ max_batches = 2                       # stop each epoch after this many batches 
 variant = "mbla-yolo"
 ablation_variants = ["yolo11n-seg", "mbla-yolo"]   # all four: add yolo11n-seg-ckmb, yolo11n-seg-ladh
 single_task = False                   # the paper: True (one model per class, twice the trainings)
-ablation_csv = None                   # ablation.csv of a full run to show instead of the smoke run
+ablation_csv = "../benchmarks/results/ablation.csv"  # the committed CPU run; None: run the smoke recipe
 data_dir = "../runs/notebooks/02_train/data"           # made when missing
 out_root = "../runs/notebooks/02_train"                # training runs
 """),
@@ -342,15 +344,17 @@ ratio away from 1 points at a block built or counted differently (`sunkit.seg.co
 the counting convention).
 
 **Accuracy.** `run_ablation` trains each variant with one recipe and tabulates our mask P, R and
-mAP50 per class beside the paper's. With the default parameters it is the smoke recipe (one epoch
-of `max_batches` batches at `imgsz` px, one two-class model per variant, only `ablation_variants`):
-the accuracy columns are near zero and say nothing about the architectures. For the real table set
-`ablation_csv` to the `ablation.csv` of a full run (`python -m sunkit.seg.ablation ...`), or raise
-`epochs` and `imgsz` and list all four variants.
+mAP50 per class beside the paper's. By default this cell shows the committed table of a real (short,
+CPU-only) run of all four variants, `benchmarks/results/ablation.csv`; its recipe and the command
+that made it are in `benchmarks/results/ablation_recipe.yaml`. Set `ablation_csv = None` to run the
+smoke recipe here instead (one epoch of `max_batches` batches at `imgsz` px, one two-class model per
+variant, only `ablation_variants`): its accuracy columns are near zero and say nothing about the
+architectures.
 """),
     code("""
-if ablation_csv:
+if ablation_csv and Path(ablation_csv).is_file():
     table = pd.read_csv(ablation_csv)
+    print(f"showing {ablation_csv} (recipe beside it: {Path(ablation_csv).with_name('ablation_recipe.yaml')})")
 else:
     recipe = AblationRecipe(epochs=epochs, imgsz=imgsz, batch=batch, seed=seed, max_batches=max_batches)
     table = run_ablation(manifest, out_root / "ablation", recipe=recipe, variants=ablation_variants,
@@ -730,7 +734,7 @@ NOTEBOOKS = {
 
 def main() -> None:
     for name, cells in NOTEBOOKS.items():
-        nb = notebook(cells)
+        nb = notebook(cells, stem=name)
         nbformat.validate(nb)
         nbformat.write(nb, HERE / name)
 

@@ -53,3 +53,21 @@ def test_run_ablation_single_task_routes_each_class_to_its_model(tmp_path, monke
     # single-class models: 2,834,763 fused parameters, 10.201 GFLOPs (MODEL_SPEC §8)
     assert row["params_M"] == 2.834763 and row["gflops"] == pytest.approx(10.201, abs=5e-4)
     assert row["train_wall_s"] == 2.0 and row["paper_surface_map50"] == 0.971
+
+
+def test_ablation_command_line_passes_set_overrides_into_the_recipe(tmp_path, monkeypatch):
+    seen = {}
+
+    def fake_run(samples_csv, out_dir, *, recipe, **kw):
+        seen["recipe"] = recipe
+        seen["config"] = recipe.train_config(data="d.csv", variant="mbla-yolo", out=str(out_dir), classes=None,
+                                             progress=False)
+        return pd.DataFrame([{"variant": "mbla-yolo"}])
+
+    monkeypatch.setattr(ablation, "run_ablation", fake_run)
+    ablation.main(["d.csv", "--out", str(tmp_path), "--epochs", "3", "--set", "nbs=8", "zoom=0.5", "lr0=1e-3"])
+    assert seen["recipe"].overrides == {"nbs": 8, "zoom": 0.5, "lr0": 0.001}
+    cfg = seen["config"]
+    assert (cfg.nbs, cfg.zoom, cfg.lr0, cfg.epochs) == (8, 0.5, 0.001, 3)
+    with pytest.raises(ablation.ValidationError, match="FIELD=VALUE"):
+        ablation.main(["d.csv", "--out", str(tmp_path), "--set", "nbs"])

@@ -12,7 +12,8 @@ as the paper reports) and the true 640x640 count of :mod:`sunkit.seg.complexity`
 
 Command line::
 
-    python -m sunkit.seg.ablation DATA/samples.csv --out runs/ablation --epochs 60 --imgsz 320
+    python -m sunkit.seg.ablation DATA/samples.csv --out runs/ablation --epochs 60 --imgsz 320 \
+        [--set nbs=8 warmup_min_iters=30 ...]
 
 writes ``runs/ablation/ablation.csv`` (one row per variant) and one run folder per training.
 """
@@ -237,12 +238,22 @@ def main(argv: Sequence[str] | None = None) -> pd.DataFrame:
     p.add_argument("--combined", action="store_true", help="one two-class model per variant")
     p.add_argument("--eval-csv", default=None)
     p.add_argument("--eval-split", default="val")
+    p.add_argument("--set", nargs="+", default=[], metavar="FIELD=VALUE", dest="overrides",
+                   help="further TrainConfig fields for every training, e.g. nbs=8 warmup_min_iters=30 (YAML values)")
     p.add_argument("--quiet", action="store_true")
     ns = p.parse_args(argv)
+    from sunkit.seg.train import parse_value
+
+    overrides = {}
+    for item in ns.overrides:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValidationError(f"--set {item!r}: expected FIELD=VALUE")
+        overrides[key] = parse_value(value)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     recipe = AblationRecipe(epochs=ns.epochs, imgsz=ns.imgsz, batch=ns.batch, seed=ns.seed, device=ns.device,
                             workers=ns.workers, val=ns.val, max_batches=ns.max_batches,
-                            time_budget_min=ns.time_budget_min)
+                            time_budget_min=ns.time_budget_min, overrides=overrides)
     df = run_ablation(ns.samples_csv, ns.out, recipe=recipe, variants=ns.variants, single_task=not ns.combined,
                       eval_csv=ns.eval_csv, eval_split=None if ns.eval_split in ("", "all") else ns.eval_split,
                       progress=not ns.quiet)

@@ -766,6 +766,17 @@ def export_weights(checkpoint: str | Path, out_path: str | Path, *, max_mb: floa
 
 
 # ---------------------------------------------------------------------------------------------- CLI
+def parse_value(text: str):
+    """A command-line field value read as YAML, with YAML 1.1's gap closed: ``1e-3`` is a float."""
+    value = yaml.safe_load(text)
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
+
+
 def _parse_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, dict]:
     p = argparse.ArgumentParser(prog="python -m sunkit.seg.train", description=__doc__.splitlines()[0])
     p.add_argument("--config", help="YAML file of TrainConfig fields (flags override it)")
@@ -780,7 +791,7 @@ def _parse_args(argv: Sequence[str] | None) -> tuple[argparse.Namespace, dict]:
     for f in dataclasses.fields(TrainConfig):
         v = getattr(ns, f.name, None)
         if v is not None:
-            overrides[f.name] = yaml.safe_load(v)
+            overrides[f.name] = parse_value(v)
     return ns, overrides
 
 

@@ -1,33 +1,46 @@
-# Training recipe of the shipped weights sunkit/weights/mbla-yolo.pt (TrainConfig fields, sunkit.seg.train).
-# Run from the repository root:  python -m sunkit.seg.train --config sunkit/weights/mbla-yolo.train.yaml
-# (or `sunkit train --config sunkit/weights/mbla-yolo.train.yaml`), then export the EMA weights with
-# python -c "from sunkit.seg.train import export_weights; export_weights('runs/train_mbla/best.pt', 'sunkit/weights/mbla-yolo.pt')"
-# The shipped run was started with time_budget_min: 65, which (first epoch 31 s) resolved to the cap of
-# 60 epochs; the fixed count is written here so the recipe does not depend on machine speed.  The resolved
-# config is saved in runs/train_mbla/config.yaml and in the weights (train_config).
+# Stage 2 (the shipped weights sunkit/weights/mbla-yolo.pt; TrainConfig fields, sunkit.seg.train):
+# fine-tune the stage-1 weights for the two-pass ("zoom") predictor. 60 % of the training images are
+# square crops around the head (side 1.05-1.9 x the head box, centre shifted up to 10 %), the rest
+# whole images as in stage 1, so the one model serves both passes: find the head in the whole image,
+# then segment the crop, where a 10 mm rim is several prototype cells high instead of under one.
+# `make weights` runs stage 1, then this, then exports the last epoch:
+#   python -m sunkit.seg.train --config sunkit/weights/mbla-yolo.train.yaml
+#   python -c "from sunkit.seg.train import export_weights; export_weights('runs/train_zoom/last.pt', 'sunkit/weights/mbla-yolo.pt')"
+# (last.pt, not best.pt: the trainer's per-epoch validation scores whole images, i.e. the first pass
+# only.)  The shipped run was started with time_budget_min: 80, which resolved to 159 epochs (first
+# epoch 30 s, 2 torch threads); the count is fixed here.  It started from sunkit/weights/mbla-yolo.pt
+# as shipped then, the same bytes as stage 1's export.
 data: data/train/samples.csv
 variant: mbla-yolo
 model_scale: n
 classes: null          # both classes: 0 disc_surface, 1 disc_edge
+init_weights: runs/train_mbla/mbla-yolo-stage1.pt
 imgsz: 320
 batch: 8
-nbs: 8                 # no gradient accumulation: more optimizer steps for a short CPU schedule
-epochs: 60
+nbs: 8
+epochs: 159
 time_budget_min: null
-max_batches: 20        # an "epoch" is a fresh random 160-image subset of the training split
-close_mosaic: 3
+max_batches: 25        # an "epoch" is a fresh random 200-image subset of the training split
+close_mosaic: 5
 warmup_epochs: 1.0
 warmup_min_iters: 30
-optimizer: auto        # -> AdamW lr 0.001667 (reference rule for small sets)
-lrf: 0.01
-cos_lr: false
-seed: 0
+optimizer: AdamW
+lr0: 0.001
+lrf: 0.05
+momentum: 0.9
+warmup_bias_lr: 0.0
+zoom: 0.6
+zoom_min: 1.05
+zoom_max: 1.9
+zoom_jitter: 0.1
+skip_empty_masks: true
+seed: 1
 device: cpu
-threads: 1             # 1, not 2: on this oversubscribed 2-core machine two OpenMP threads ran 3x slower
-workers: 2
+threads: 2
+workers: 1
 cache: true
 val: true
 val_max_images: 32
 val_interval: 1
-out: runs/train_mbla
+out: runs/train_zoom
 progress: true
