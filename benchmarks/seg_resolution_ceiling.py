@@ -32,7 +32,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from eval_segmentation import _full_res_iou, _measure_and_evaluate, _subset  # noqa: E402
 
-from sunkit.io import merge_fragments, rasterize_polygons, read_color, read_labels, read_samples  # noqa: E402
+from sunkit.io import (  # noqa: E402
+    LabelInstance,
+    merge_fragments,
+    rasterize_polygons,
+    read_color,
+    read_labels,
+    read_samples,
+)
 from sunkit.seg.letterbox import letterbox_params  # noqa: E402
 from sunkit.seg.predict import Predictor, segment_samples  # noqa: E402
 
@@ -73,19 +80,35 @@ class GroundTruthModel(nn.Module):
 
 
 class GroundTruthPredictor(Predictor):
-    """A :class:`Predictor` whose model is told the GT of each image (looked up by the image bytes)."""
+    """A :class:`Predictor` whose model is told the GT of each image (looked up by the image bytes).
 
-    def __init__(self, samples_csv: Path, imgsz: int):
-        super().__init__(GroundTruthModel(imgsz), imgsz=imgsz)
+    With ``zoom`` the second pass sees the crop's GT: the polygons mapped into the crop that
+    :meth:`Predictor.zoom_window` chose from the first pass."""
+
+    def __init__(self, samples_csv: Path, imgsz: int, zoom: bool = False):
+        super().__init__(GroundTruthModel(imgsz), imgsz=imgsz, zoom=zoom)
         self.lookup = {}
         for r in read_samples(samples_csv).itertuples(index=False):
             if r.labels:
                 key = hashlib.sha1(read_color(r.color).tobytes()).hexdigest()
                 self.lookup[key] = read_labels(r.labels)
+        self._instances = []
 
     def predict(self, color):
-        self.model.set_target(self.lookup.get(hashlib.sha1(color.tobytes()).hexdigest(), []), color.shape[:2])
+        self._instances = self.lookup.get(hashlib.sha1(color.tobytes()).hexdigest(), [])
+        self.model.set_target(self._instances, color.shape[:2])
         return super().predict(color)
+
+    def zoom_window(self, first):
+        window = super().zoom_window(first)
+        if window is not None:  # the crop of crop_square: side S, top-left pixel (x0, y0)
+            (cx, cy), side = window
+            s = max(1, int(round(side)))
+            x0, y0 = int(round(cx - s / 2)), int(round(cy - s / 2))
+            (h0, w0) = self.model.target[1]
+            moved = [LabelInstance(i.cls, (i.polygon * [w0, h0] - [x0, y0]) / s) for i in self._instances]
+            self.model.set_target(moved, (s, s))
+        return window
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -95,6 +118,7 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--out", default=str(ROOT / "runs" / "seg_resolution_ceiling"))
     p.add_argument("--limit", type=int, default=None)
     p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--zoom", action="store_true", help="also the two-pass (zoom) predictor at each size")
     ns = p.parse_args(argv)
     torch.set_num_threads(2)
     data, out = Path(ns.data), Path(ns.out)
@@ -103,11 +127,13 @@ def main(argv: list[str] | None = None) -> dict:
     plant_ids = set(pd.read_csv(samples, dtype={"plant_id": str})["plant_id"]) if ns.limit else None
     results = {"oracle_labels": _measure_and_evaluate(samples, data, out, "oracle", ns.workers, plant_ids)}
     for s in ns.imgsz:
-        pred = GroundTruthPredictor(samples, s)
-        seg_csv = segment_samples(samples, out / f"segment_{s}", predictor=pred, progress=False)
-        res = _measure_and_evaluate(seg_csv, data, out, f"gt_model_{s}", ns.workers, plant_ids)
-        res["full_res_iou"] = _full_res_iou(seg_csv, samples)
-        results[f"gt_model_{s}"] = res
+        for zoom in (False, True) if ns.zoom else (False,):
+            tag = f"gt_model_{s}" + ("_zoom" if zoom else "")
+            pred = GroundTruthPredictor(samples, s, zoom=zoom)
+            seg_csv = segment_samples(samples, out / f"segment_{tag[9:]}", predictor=pred, progress=False)
+            res = _measure_and_evaluate(seg_csv, data, out, tag, ns.workers, plant_ids)
+            res["full_res_iou"] = _full_res_iou(seg_csv, samples)
+            results[tag] = res
     (out / "summary.json").write_text(json.dumps(results, indent=2, default=str) + "\n")
     print("masks                 diameter MAPE %   thickness MAPE %   (vs truth)   failed views   mean IoU edge/side")
     for k, r in results.items():

@@ -273,3 +273,47 @@ def test_measure_view_axis_search_subset_keeps_thickness():
     assert sub.diameter_mm == pytest.approx(full.diameter_mm, rel=0.01)
     with pytest.raises(ValidationError, match="axis_search_points"):
         MeasureConfig(axis_search_points=-1)
+
+
+def _with_blob(cap: Capture, masks: np.ndarray, rows, cols, depth_units: int):
+    """A copy with an extra surface-mask fragment at the given pixels and depth (sensor units)."""
+    depth = cap.depth.copy()
+    depth[rows, cols] = depth_units
+    m = masks.copy()
+    m[0, rows, cols] = True
+    return Capture(cap.color, depth, cap.intrinsics, plant_id=cap.plant_id), m
+
+
+def test_measure_view_drops_a_stray_fragment_on_the_background():
+    from sunkit.io import LabelInstance, polygons_from_mask
+
+    cap, masks = _front()
+    clean = measure_view(cap, masks, view="front")
+    # a model's stray blob beside the disc, on a background 3 m away
+    bad_cap, bad_masks = _with_blob(cap, masks, slice(110, 125), slice(20, 35), 3000)
+    assert "stray_fragments_dropped" not in clean.flags
+    for use_polygons in (False, True):
+        polys = [LabelInstance(c, p) for c in (0, 1) for p in polygons_from_mask(bad_masks[c])] if use_polygons else None
+        ref = [LabelInstance(c, p) for c in (0, 1) for p in polygons_from_mask(masks[c])] if use_polygons else None
+        vm = measure_view(bad_cap, bad_masks, view="front", polygons=polys)
+        assert "stray_fragments_dropped" in vm.flags
+        assert vm.diameter_mm == pytest.approx(measure_view(cap, masks, view="front", polygons=ref).diameter_mm, rel=1e-6)
+    kept = measure_view(bad_cap, bad_masks, view="front", config=MeasureConfig(stray_margin=0))
+    assert kept.diameter_mm > 1.2 * clean.diameter_mm  # what the blob does when it is kept
+
+
+def test_drop_stray_fragments_keeps_fragments_at_the_head_depth():
+    from sunkit.measure import drop_stray_fragments
+
+    cap, masks = _front()
+    # a separate fragment at the disc's own depth (a piece cut off by a petal) stays
+    near_cap, near_masks = _with_blob(cap, masks, slice(110, 125), slice(20, 35), int(cap.depth[masks[0]].mean()))
+    out, _, n = drop_stray_fragments(near_masks, near_cap.depth, near_cap.intrinsics.fx,
+                                     mm_per_unit=near_cap.intrinsics.mm_per_unit)
+    assert n == 0 and out is near_masks
+    far_cap, far_masks = _with_blob(cap, masks, slice(110, 125), slice(20, 35), 3000)
+    out, _, n = drop_stray_fragments(far_masks, far_cap.depth, far_cap.intrinsics.fx,
+                                     mm_per_unit=far_cap.intrinsics.mm_per_unit)
+    assert n == 1 and np.array_equal(out, masks) and far_masks[0, 115, 25]  # the input is not modified
+    with pytest.raises(ValidationError, match="stray_margin"):
+        MeasureConfig(stray_margin=-1)

@@ -13,7 +13,7 @@ from sunkit.measure.plain import measure_view_plain, plain_open3d_chain
 from sunkit.measure.results import DiameterResult, PlantMeasurement, ThicknessResult, ViewMeasurement
 from sunkit.measure.thickness import measure_thickness
 from sunkit.measure.tilt import disc_tilt
-from sunkit.measure.view import measure_view, region_boundary_px
+from sunkit.measure.view import drop_stray_fragments, measure_view, region_boundary_px
 
 __all__ = [
     "MeasureConfig",
@@ -34,4 +34,5 @@ __all__ = [
     "disc_tilt",
     "measure_view",
     "region_boundary_px",
+    "drop_stray_fragments",
 ]

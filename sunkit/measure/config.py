@@ -97,6 +97,13 @@ class MeasureConfig:
         The silhouette of a side view includes the disc-surface outline (same rim) besides the band.
     min_points : int
         Minimum interior depth points of a region.
+    stray_margin : float
+        Fragments (connected components) of a class mask whose median depth lies outside the depth
+        range of the class's largest fragment widened by ``max(50 mm, stray_margin x head size)``
+        are dropped before measuring, with their polygons (flag ``stray_fragments_dropped``): a
+        segmentation model's stray pixels on the background would otherwise widen the outline.
+        The head size is the long side of the box around both masks, in mm at the depth of
+        their largest fragments. 0 = keep every fragment.
     min_fill : float
         Below this fraction of mask pixels with depth a ``low_depth_fill`` flag is raised.
     diameter_range_mm, thickness_range_mm : (float, float)
@@ -139,6 +146,7 @@ class MeasureConfig:
     side_diameter_method: str = "silhouette"
     silhouette_with_disc: bool = True
     min_points: int = 100
+    stray_margin: float = 0.6
     min_fill: float = 0.5
     diameter_range_mm: tuple[float, float] = (50.0, 400.0)
     thickness_range_mm: tuple[float, float] = (3.0, 100.0)
@@ -157,6 +165,8 @@ class MeasureConfig:
             raise ValidationError(
                 f"MeasureConfig.thickness_quantile: expected a value in (0, 1], got {self.thickness_quantile}"
             )
+        if self.stray_margin < 0:
+            raise ValidationError(f"MeasureConfig.stray_margin: expected >= 0, got {self.stray_margin}")
         if self.axis_search_points < 0:
             raise ValidationError(f"MeasureConfig.axis_search_points: expected >= 0, got {self.axis_search_points}")
         if self.sector_deg <= 0 or self.erode_px < 0 or self.min_points < 3:

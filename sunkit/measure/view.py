@@ -54,7 +54,7 @@ from sunkit.measure.thickness import (
 )
 from sunkit.measure.tilt import disc_tilt
 
-__all__ = ["measure_view", "region_boundary_px"]
+__all__ = ["measure_view", "region_boundary_px", "drop_stray_fragments"]
 
 log = logging.getLogger(__name__)
 
@@ -129,6 +129,100 @@ def region_boundary_px(
         uv = mask_boundary_px(mask) + (ox, oy)
     keep = (uv[:, 0] > 0.0) & (uv[:, 0] < w_img - 1.0) & (uv[:, 1] > 0.0) & (uv[:, 1] < h_img - 1.0)
     return uv[keep] - (ox, oy)
+
+
+def drop_stray_fragments(
+    masks: np.ndarray,
+    depth: np.ndarray,
+    fx: float,
+    polygons=None,
+    *,
+    mm_per_unit: float = 1.0,
+    margin: float = 0.6,
+) -> tuple[np.ndarray, object, int]:
+    """Remove mask fragments that lie at another depth than the region's largest fragment.
+
+    Parameters
+    ----------
+    masks : (C, H, W) bool
+    depth : (H, W) array
+        Depth image; ``depth * mm_per_unit`` is millimetres, 0 = no measurement.
+    fx : float
+        Focal length in pixels (turns the fragment's size in pixels into mm).
+    polygons : dict, list of LabelInstance or None
+        Outlines of the masks (as in :func:`measure_view`); polygons lying mostly on a dropped
+        fragment are dropped too.
+    mm_per_unit : float, keyword-only
+        Millimetres per depth unit.
+    margin : float, keyword-only
+        See ``MeasureConfig.stray_margin`` (0 keeps everything).
+
+    Returns
+    -------
+    masks : (C, H, W) bool
+        A copy without the stray fragments (the input itself when nothing was dropped).
+    polygons
+        The same container type without the dropped outlines.
+    n_dropped : int
+        Number of fragments removed.
+    """
+    if margin <= 0:
+        return masks, polygons, 0
+    h, w = masks.shape[1:]
+    info = {}  # class -> (labels, main label, per-fragment depths in mm)
+    depth_main: list[float] = []
+    for c in range(masks.shape[0]):
+        if not masks[c].any():
+            continue
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(masks[c].astype(np.uint8), connectivity=8)
+        main = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        sel = lab > 0
+        labs = lab[sel]
+        z = depth[sel].astype(np.float64) * mm_per_unit
+        ok = np.isfinite(z) & (z > 0)
+        labs, z = labs[ok], z[ok]
+        order = np.argsort(labs, kind="stable")
+        labs, z = labs[order], z[order]
+        cuts = np.searchsorted(labs, np.arange(1, n + 1))
+        per = {k: z[cuts[k - 1] : cuts[k]] for k in range(1, n)}
+        if len(per[main]) < 10:
+            continue
+        depth_main.append(float(np.median(per[main])))
+        if n > 2:  # more than one fragment: candidates to drop
+            info[c] = (lab, main, per)
+    if not info:
+        return masks, polygons, 0
+    # the head size: the long side of the box around every region, in mm at the regions' depth
+    rows = np.flatnonzero(masks.any(0).any(1))
+    cols = np.flatnonzero(masks.any(0).any(0))
+    size_mm = max(rows[-1] - rows[0] + 1, cols[-1] - cols[0] + 1) * float(np.median(depth_main)) / fx
+    pad = max(50.0, margin * size_mm)
+    out, dropped, n_dropped = masks, {}, 0
+    for c, (lab, main, per) in info.items():
+        lo, hi = np.percentile(per[main], [1, 99])
+        bad = [k for k, z in per.items() if k != main and len(z) and not lo - pad <= float(np.median(z)) <= hi + pad]
+        if bad:
+            if out is masks:
+                out = masks.copy()
+            gone = np.isin(lab, bad)
+            out[c] &= ~gone
+            dropped[c] = gone
+            n_dropped += len(bad)
+    if dropped and polygons is not None:
+        from sunkit.io import rasterize_polygons
+
+        def keep(cls: int, poly) -> bool:
+            if cls not in dropped:
+                return True
+            px = rasterize_polygons([np.asarray(poly, dtype=np.float64).reshape(-1, 2) * (w, h)], h, w)
+            area = int(px.sum())
+            return area == 0 or int((px & dropped[cls]).sum()) * 2 <= area
+
+        if isinstance(polygons, dict):
+            polygons = {c: [q for q in ps if keep(int(c), q)] for c, ps in polygons.items()}
+        else:
+            polygons = [inst for inst in polygons if keep(int(inst.cls), inst.polygon)]
+    return out, polygons, n_dropped
 
 
 def _roi(masks: np.ndarray, pad_px: int) -> tuple[int, int, int, int]:
@@ -580,7 +674,12 @@ def measure_view(
         )
     m = m.astype(bool)
     pid = "" if capture.plant_id is None else str(capture.plant_id)
+    m, polygons, n_stray = drop_stray_fragments(m, capture.depth, capture.intrinsics.fx, polygons,
+                                                mm_per_unit=capture.intrinsics.mm_per_unit,
+                                                margin=cfg.stray_margin)
     run = _Run(capture, m, view, cfg, polygons)
+    if n_stray:
+        run.flag("stray_fragments_dropped")
     common = dict(plant_id=pid, view=view, method=_method(cfg, view), params=cfg.to_dict())
     try:
         out = _measure_front(run) if view == "front" else _measure_side(run)

@@ -433,15 +433,20 @@ class Predictor:
         if color.ndim != 3 or color.shape[2] != 3 or color.dtype != np.uint8:
             raise ValidationError(f"color: expected (H, W, 3) uint8 RGB, got {color.shape} {color.dtype}")
         first = self._predict_once(color)
-        if not self.zoom:
+        window = self.zoom_window(first) if self.zoom else None
+        if window is None:
             return first
+        crop, origin = crop_square(color, *window)
+        return _paste(self._predict_once(crop), origin, color.shape[:2])
+
+    def zoom_window(self, first: SegResult) -> tuple[tuple[float, float], float] | None:
+        """Centre ``(x, y)`` and side (px) of the second-pass crop for a first-pass result; None
+        when the first pass found nothing."""
         box = head_box(first)
         if box is None:
-            return first
+            return None
         side = max(box[2] - box[0], box[3] - box[1]) * self.zoom_margin
-        crop, (x0, y0) = crop_square(color, ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2), side)
-        second = self._predict_once(crop)
-        return _paste(second, (x0, y0), color.shape[:2])
+        return ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2), side
 
     def _predict_once(self, color: np.ndarray) -> SegResult:
         h0, w0 = color.shape[:2]
