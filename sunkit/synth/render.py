@@ -267,9 +267,12 @@ class PlantRenderer:
         """Albedo (N, 3) after the per-material procedural texture."""
         out = albedo.copy()
         seed = self.texture_seed
+        # the hits of each part as index ranges of one stable sort: no full-length mask per part
+        order = np.argsort(g, kind="stable")
+        cuts = np.searchsorted(g[order], np.arange(len(self.materials) + 1))
         for part_id, mat in enumerate(self.materials):
-            m = g == part_id
-            if not np.any(m):
+            m = order[cuts[part_id] : cuts[part_id + 1]]
+            if len(m) == 0:
                 continue
             a, q, p = albedo[m], uv[m], P[m]
             if mat == "disc":
