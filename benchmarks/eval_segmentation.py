@@ -119,6 +119,15 @@ def _measure_and_evaluate(samples_csv: Path, data: Path, out: Path, tag: str, wo
     return res
 
 
+def _print_seg(title: str, seg: dict) -> None:
+    print(title)
+    for name in ("disc_surface", "disc_edge"):
+        if f"mask_map50_{name}" in seg:
+            print(f"  {name:13s} mask P {seg[f'mask_P_{name}']:.4f} R {seg[f'mask_R_{name}']:.4f} "
+                  f"mAP50 {seg[f'mask_map50_{name}']:.4f} mAP50-95 {seg[f'mask_map_{name}']:.4f} | "
+                  f"box mAP50 {seg[f'box_map50_{name}']:.4f}")
+
+
 def main(argv: list[str] | None = None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("data", nargs="?", default=str(ROOT / "data" / "benchmark"))
@@ -175,12 +184,7 @@ def main(argv: list[str] | None = None) -> dict:
     summary["validate_s"] = round(time.perf_counter() - t0, 1)
     summary["segmentation"] = seg
     (out / "seg_metrics.json").write_text(json.dumps(seg, indent=2) + "\n")
-    print(f"segmentation on {int(seg['n_images'])} images (imgsz {imgsz}):")
-    for name in ("disc_surface", "disc_edge"):
-        if f"mask_map50_{name}" in seg:
-            print(f"  {name:13s} mask P {seg[f'mask_P_{name}']:.4f} R {seg[f'mask_R_{name}']:.4f} "
-                  f"mAP50 {seg[f'mask_map50_{name}']:.4f} mAP50-95 {seg[f'mask_map_{name}']:.4f} | "
-                  f"box mAP50 {seg[f'box_map50_{name}']:.4f}")
+    _print_seg(f"segmentation on {int(seg['n_images'])} images (imgsz {imgsz}):", seg)
 
     zoom = {"auto": None, "on": True, "off": False}[ns.zoom]
     refine = (0,) if ns.refine_surface else ()
@@ -193,12 +197,7 @@ def main(argv: list[str] | None = None) -> dict:
     summary["validate_predictor_s"] = round(time.perf_counter() - t0, 1)
     summary["segmentation_predictor"] = seg_pred
     (out / "seg_metrics_predictor.json").write_text(json.dumps(seg_pred, indent=2) + "\n")
-    print(f"deployed predictor (zoom {val_predictor.zoom}), masks at the original resolution:")
-    for name in ("disc_surface", "disc_edge"):
-        if f"mask_map50_{name}" in seg_pred:
-            print(f"  {name:13s} mask P {seg_pred[f'mask_P_{name}']:.4f} R {seg_pred[f'mask_R_{name}']:.4f} "
-                  f"mAP50 {seg_pred[f'mask_map50_{name}']:.4f} mAP50-95 {seg_pred[f'mask_map_{name}']:.4f} | "
-                  f"box mAP50 {seg_pred[f'box_map50_{name}']:.4f}")
+    _print_seg(f"deployed predictor (zoom {val_predictor.zoom}), masks at the original resolution:", seg_pred)
 
     if not ns.no_e2e:
         predictor = load_predictor(weights, device=ns.device, imgsz=imgsz, conf=ns.conf, zoom=zoom,

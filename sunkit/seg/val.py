@@ -118,6 +118,19 @@ def _targets(instances, shape0, ratio, pad, canvas_hw, class_ids):
     return np.array(boxes, float), np.array(classes, int), np.stack(masks)
 
 
+def _labelled_rows(samples_csv, split: str | None, max_images: int | None):
+    """The labelled manifest rows of ``split`` (all when None), at most ``max_images`` of them."""
+    df = read_samples(samples_csv)
+    df = df[df["labels"] != ""]
+    if split is not None:
+        df = df[df["split"] == split]
+    if max_images is not None:
+        df = df.iloc[: int(max_images)]
+    if len(df) == 0:
+        raise ValidationError(f"{samples_csv}: no labelled rows with split {split!r} to validate on")
+    return df
+
+
 def _targets_full(instances, shape0, class_ids):
     """GT of one image at its original resolution: boxes (n, 4) px, dataset classes (n,), masks (n, H, W)."""
     h0, w0 = shape0
@@ -200,14 +213,7 @@ def validate(
         raise ValidationError(f"imgsz: expected a positive multiple of {_STRIDE}, got {imgsz!r}")
     if batch < 1:
         raise ValidationError(f"batch: expected a positive integer, got {batch!r}")
-    df = read_samples(samples_csv)
-    df = df[df["labels"] != ""]
-    if split is not None:
-        df = df[df["split"] == split]
-    if max_images is not None:
-        df = df.iloc[: int(max_images)]
-    if len(df) == 0:
-        raise ValidationError(f"{samples_csv}: no labelled rows with split {split!r} to validate on")
+    df = _labelled_rows(samples_csv, split, max_images)
 
     was_training = model.training
     if device is not None:
@@ -320,14 +326,7 @@ def validate_predictor(
     """
     from tqdm.auto import tqdm
 
-    df = read_samples(samples_csv)
-    df = df[df["labels"] != ""]
-    if split is not None:
-        df = df[df["split"] == split]
-    if max_images is not None:
-        df = df.iloc[: int(max_images)]
-    if len(df) == 0:
-        raise ValidationError(f"{samples_csv}: no labelled rows with split {split!r} to validate on")
+    df = _labelled_rows(samples_csv, split, max_images)
     ids = sorted(set(predictor.classes if predictor.classes is not None else range(predictor.num_classes)))
     acc = MetricAccumulator(names={c: CLASS_NAMES[c] if c < len(CLASS_NAMES) else str(c) for c in ids})
     for row in tqdm(list(df.itertuples(index=False)), desc="val (predictor)", disable=not progress):
