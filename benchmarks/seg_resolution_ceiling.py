@@ -134,7 +134,8 @@ def main(argv: list[str] | None = None) -> dict:
             res = _measure_and_evaluate(seg_csv, data, out, tag, ns.workers, plant_ids)
             res["full_res_iou"] = _full_res_iou(seg_csv, samples)
             results[tag] = res
-    (out / "summary.json").write_text(json.dumps(results, indent=2, default=str) + "\n")
+    command = "python benchmarks/seg_resolution_ceiling.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    (out / "summary.json").write_text(json.dumps({**results, "command": command}, indent=2, default=str) + "\n")
     print("masks                 diameter MAPE %   thickness MAPE %   (vs truth)   failed views   mean IoU edge/side")
     for k, r in results.items():
         t = r.get("vs_truth", {})

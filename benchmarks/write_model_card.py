@@ -5,7 +5,7 @@ Usage::
     .venv/bin/python benchmarks/eval_segmentation.py data/benchmark --out runs/eval_segmentation
     .venv/bin/python benchmarks/write_model_card.py --weights sunkit/weights/mbla-yolo.pt \\
         --summary runs/eval_segmentation/summary.json [--out sunkit/weights/MODEL_CARD.md]
-        [--ceiling runs/seg_resolution_ceiling/summary.json]
+        [--ceiling runs/seg_resolution_ceiling/summary.json runs/seg_resolution_ceiling_zoom/summary.json]
 
 Every number in the card comes from the weights file's metadata (written by the trainer), from the
 file itself (size, SHA-256) or from ``summary.json`` (written by ``eval_segmentation.py``), and the card
@@ -67,24 +67,33 @@ def _non_default(cfg: dict) -> dict:
     return {k: v for k, v in cfg.items() if not k.startswith("_") and (k not in defaults or defaults[k] != v)}
 
 
-def _ceiling_lines(ceiling: dict) -> list[str]:
-    """Table of ``seg_resolution_ceiling.py``: measurement error of a perfect model per input size."""
+def _ceiling_lines(ceilings: list[dict]) -> list[str]:
+    """Table of ``seg_resolution_ceiling.py`` runs: measurement error of a perfect model per input size."""
+    commands = [c.get("command") or "python benchmarks/seg_resolution_ceiling.py data/benchmark --imgsz 320 640 --limit 40"
+                for c in ceilings]
     lines = ["### Resolution ceiling (a stand-in that outputs the ground truth through the YOLO-seg head)", "",
-             "Command: `python benchmarks/seg_resolution_ceiling.py data/benchmark --imgsz 320 640 --limit 40` "
-             "(first 40 plants). Prototype logits = per-cell GT coverage on the 1/4 grid, then the real "
-             "predictor, `measure --masks labels` and evaluation vs truth:", "",
+             "Commands: " + "; ".join(f"`{c}`" for c in commands) + " (`--limit 40`: the first 40 plants). "
+             "Prototype logits = per-cell GT coverage on the 1/4 grid, then the real predictor (one pass, or "
+             "two-pass zoom), `measure --masks labels` and evaluation vs truth:", "",
              "| masks | diameter MAPE % | thickness MAPE % | failed views | edge IoU, side views |",
              "|---|---|---|---|---|"]
-    for k, r in ceiling.items():
-        t = r.get("vs_truth", {})
-        iou = r.get("full_res_iou", {}).get("disc_edge_side", {}).get("mean_iou")
-        name = "ground-truth labels" if k == "oracle_labels" else k.replace("gt_model_", "perfect model at ") + " px"
-        lines.append(f"| {name} | {_fmt(t.get('diameter_mape'), 2)} | {_fmt(t.get('thickness_mape'), 2)} | "
-                     f"{r.get('views_failed')} of {r.get('views')} | {_fmt(iou, 3)} |")
+    seen = set()
+    for ceiling in ceilings:
+        for k, r in ceiling.items():
+            if not isinstance(r, dict) or k in seen:
+                continue
+            seen.add(k)
+            t = r.get("vs_truth", {})
+            iou = r.get("full_res_iou", {}).get("disc_edge_side", {}).get("mean_iou")
+            name = ("ground-truth labels" if k == "oracle_labels" else
+                    k.replace("gt_model_", "perfect model at ").replace("_zoom", " px, two-pass (zoom)")
+                    + ("" if k.endswith("_zoom") else " px"))
+            lines.append(f"| {name} | {_fmt(t.get('diameter_mape'), 2)} | {_fmt(t.get('thickness_mape'), 2)} | "
+                         f"{r.get('views_failed')} of {r.get('views')} | {_fmt(iou, 3)} |")
     return lines + [""]
 
 
-def build_card(weights: Path, summary: dict | None, ceiling: dict | None = None) -> str:
+def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None = None) -> str:
     from sunkit.seg.weights import read_weights_meta
 
     meta = read_weights_meta(weights)
@@ -214,11 +223,11 @@ def main(argv: list[str] | None = None) -> Path:
     p.add_argument("--weights", default=str(ROOT / "sunkit" / "weights" / "mbla-yolo.pt"))
     p.add_argument("--summary", default=str(ROOT / "runs" / "eval_segmentation" / "summary.json"))
     p.add_argument("--out", default=str(ROOT / "sunkit" / "weights" / "MODEL_CARD.md"))
-    p.add_argument("--ceiling", default=None, help="summary.json of benchmarks/seg_resolution_ceiling.py")
+    p.add_argument("--ceiling", nargs="+", default=None, help="summary.json file(s) of benchmarks/seg_resolution_ceiling.py")
     ns = p.parse_args(argv)
     summary_path = Path(ns.summary)
     summary = json.loads(summary_path.read_text()) if summary_path.is_file() else None
-    ceiling = json.loads(Path(ns.ceiling).read_text()) if ns.ceiling else None
+    ceiling = [json.loads(Path(c).read_text()) for c in ns.ceiling] if ns.ceiling else None
     out = Path(ns.out)
     out.write_text(build_card(Path(ns.weights).resolve(), summary, ceiling))
     print(f"wrote {out}")
