@@ -78,12 +78,16 @@ def synth(
     seed: Annotated[int, typer.Option("--seed", help="Random seed; the same seed gives the same bytes.")] = 0,
     camera: Annotated[str, typer.Option("--camera", help="d435, d455, hd or mixed.")] = "mixed",
     profile: Annotated[str, typer.Option("--profile", help="Parameter ranges profile.")] = "default",
+    workers: Annotated[
+        int, typer.Option("--workers", min=1, help="Worker processes (the bytes do not depend on it).")
+    ] = 1,
     quiet: Quiet = False,
 ) -> None:
     """Generate synthetic RGB-D sunflower scenes with exact ground truth."""
     from sunkit.synth import generate_dataset
 
-    out = generate_dataset(out_dir, n_plants=plants, seed=seed, camera=camera, profile=profile, progress=not quiet)
+    out = generate_dataset(out_dir, n_plants=plants, seed=seed, camera=camera, profile=profile, progress=not quiet,
+                           workers=workers)
     typer.echo(f"wrote {out}")
 
 

@@ -31,3 +31,18 @@ def test_cli_missing_manifest_is_one_line(tmp_path):
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.startswith("sunkit: error: ") and "samples.csv: not found" in proc.stderr
+
+
+def test_cli_synth_workers_give_the_same_bytes(tmp_path):
+    import hashlib
+
+    def digest(folder):
+        return {p.relative_to(folder).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+                for p in sorted(folder.rglob("*")) if p.is_file()}
+
+    for name, extra in (("one", []), ("two", ["--workers", "2"])):
+        res = runner.invoke(app, ["synth", str(tmp_path / name), "--plants", "2", "--seed", "5", "--camera", "d435",
+                                  "-q", *extra])
+        assert res.exit_code == 0, res.output
+    one, two = digest(tmp_path / "one"), digest(tmp_path / "two")
+    assert len(one) > 8 and one == two
