@@ -194,3 +194,22 @@ def test_validate_predictor_scores_full_resolution_masks(tmp_path):
     assert one["mask_map50_disc_edge"] == 0.0 and one["box_map50_disc_edge"] == 0.0
     with pytest.raises(ValidationError, match="no labelled rows"):
         validate_predictor(Predictor(ContentModel(), imgsz=128), csv, split="train")
+
+
+class FirstPassOnlyModel(ContentModel):
+    """Finds the regions in the whole 640x480 image (its letterbox has padding rows) but nothing in
+    the square crop of the second pass."""
+
+    def forward(self, x):
+        preds, proto = super().forward(x)
+        if x.shape[2] == x.shape[3]:
+            preds = preds.clone()
+            preds[:, 4:6] = 0.0
+        return preds, proto
+
+
+def test_zoom_predictor_falls_back_to_the_first_pass_when_the_crop_finds_nothing():
+    color, gt, _ = _thin_rim_scene()
+    res = Predictor(FirstPassOnlyModel(), imgsz=128, zoom=True).predict(color)
+    one = Predictor(FirstPassOnlyModel(), imgsz=128).predict(color)
+    assert len(res.scores) and np.array_equal(res.masks, one.masks)

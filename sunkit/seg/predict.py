@@ -18,7 +18,7 @@ a square crop around it (side ``zoom_margin`` x the long side of the head box, c
 :func:`sunkit.seg.letterbox.crop_square`) is segmented by a second pass, and its masks and boxes are
 placed back into the original image. At 320 px a whole 640x480 image leaves a 10 mm rim at 1 m about
 0.75 prototype cells high; the crop magnifies the head about 3.5x, so the thin rim survives. When
-the first pass finds nothing, its (empty) result is returned.
+either pass finds nothing, the first pass's result is returned.
 
 Class masks: :attr:`SegResult.masks` holds one mask per class. With ``merge="best"`` (default) it is
 the mask of the class's highest-confidence detection: the model is trained with all fragments of a
@@ -437,7 +437,8 @@ class Predictor:
         if window is None:
             return first
         crop, origin = crop_square(color, *window)
-        return _paste(self._predict_once(crop), origin, color.shape[:2])
+        second = _paste(self._predict_once(crop), origin, color.shape[:2])
+        return second if len(second.scores) else first
 
     def zoom_window(self, first: SegResult) -> tuple[tuple[float, float], float] | None:
         """Centre ``(x, y)`` and side (px) of the second-pass crop for a first-pass result; None
