@@ -42,7 +42,8 @@ CASES = {
          "sunkit.seg.ablation:run_ablation", "sunkit.seg.ablation:AblationRecipe", "sunkit.seg.ablation:PAPER_TABLE"],
         # one variant in the smoke ablation keeps CI short; the notebook's default trains two
         {"n_plants": 2, "image_scale": 0.25, "imgsz": 64, "epochs": 1, "batch": 2, "max_batches": 1,
-         "ablation_variants": ["mbla-yolo"], "data_dir": "{tmp}/02/data", "out_root": "{tmp}/02"},
+         "ablation_variants": ["mbla-yolo"], "ablation_csv": None, "data_dir": "{tmp}/02/data",
+         "out_root": "{tmp}/02"},
         ["02/train/results.csv", "02/ablation/ablation.csv"],
     ),
     "03_inference_to_point_clouds.ipynb": (

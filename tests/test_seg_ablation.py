@@ -71,3 +71,13 @@ def test_ablation_command_line_passes_set_overrides_into_the_recipe(tmp_path, mo
     assert (cfg.nbs, cfg.zoom, cfg.lr0, cfg.epochs) == (8, 0.5, 0.001, 3)
     with pytest.raises(ablation.ValidationError, match="FIELD=VALUE"):
         ablation.main(["d.csv", "--out", str(tmp_path), "--set", "nbs"])
+
+
+def test_committed_ablation_table_has_the_columns_notebook_02_shows():
+    table = pd.read_csv(Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "ablation.csv")
+    cols = ["variant", "epochs", "imgsz"] + [f"{p}{k}" for k in ("surface_P", "surface_R", "surface_map50", "edge_P",
+                                                                 "edge_R", "edge_map50") for p in ("", "paper_")]
+    assert set(cols) <= set(table.columns)
+    assert table["variant"].tolist() == list(ablation.ABLATION_VARIANTS)
+    for v, row in table.set_index("variant").iterrows():
+        assert row["paper_edge_map50"] == PAPER_TABLE[v]["edge_map50"]
