@@ -11,22 +11,12 @@ from __future__ import annotations
 import torch
 
 from sunkit.errors import ValidationError
+from sunkit.seg.boxes import xywh2xyxy
 
 __all__ = ["xywh2xyxy", "box_iou", "nms", "non_max_suppression"]
 
 #: Class offset for class-aware NMS: boxes of class c are shifted by c * MAX_WH pixels.
 MAX_WH = 7680
-
-
-def xywh2xyxy(x: torch.Tensor) -> torch.Tensor:
-    """Convert ``(..., 4)`` boxes from centre-size ``cx, cy, w, h`` to corners ``x1, y1, x2, y2``."""
-    y = torch.empty_like(x)
-    half_w, half_h = x[..., 2] / 2, x[..., 3] / 2
-    y[..., 0] = x[..., 0] - half_w
-    y[..., 1] = x[..., 1] - half_h
-    y[..., 2] = x[..., 0] + half_w
-    y[..., 3] = x[..., 1] + half_h
-    return y
 
 
 def box_iou(box1: torch.Tensor, box2: torch.Tensor, *, eps: float = 0.0) -> torch.Tensor:
