@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from sunkit.cloud.fastnp import median as _median
+from sunkit.cloud.fastnp import quantile as _quantile
 from sunkit.errors import MeasurementError
 
 __all__ = [
@@ -35,12 +37,12 @@ def robust_scale(residuals: np.ndarray) -> float:
     r = np.asarray(residuals, dtype=np.float64)
     if r.size == 0:
         return 0.0
-    return float(1.4826 * np.median(np.abs(r - np.median(r))))
+    return float(1.4826 * _median(np.abs(r - _median(r))))
 
 
 def _mad0(r: np.ndarray) -> float:
     """1.4826 x median |r| (the scale of residuals about zero, as IRLS needs)."""
-    return float(1.4826 * np.median(np.abs(r))) if r.size else 0.0
+    return float(1.4826 * _median(np.abs(r))) if r.size else 0.0
 
 
 def _tukey(r: np.ndarray, c: float) -> np.ndarray:
@@ -539,7 +541,8 @@ def _fit_fixed_axis(p: np.ndarray, axis: np.ndarray, *, taper: bool, iters: int,
     if np.linalg.norm(lat) > 1e-6:
         lat /= np.linalg.norm(lat)
         lx = q @ lat
-        half_chord = 0.5 * float(np.percentile(lx, 99.5) - np.percentile(lx, 0.5))
+        ql, qh = _quantile(lx, [0.005, 0.995])
+        half_chord = 0.5 * float(qh - ql)
         if radius_mm is not None:
             rad, slope = float(radius_mm), 0.0
             cx, cy = _circle_centre_fixed_radius(x, y, w, rad, view @ e1, view @ e2)
@@ -579,7 +582,7 @@ def _circle_rms(xy: np.ndarray) -> tuple[float, float]:
     cx, cy = sol[0] / 2, sol[1] / 2
     r = np.sqrt(max(sol[2] + cx * cx + cy * cy, 1e-9))
     res = np.hypot(x - cx, y - cy) - r
-    return float(np.median(np.abs(res))), float(r)
+    return float(_median(np.abs(res))), float(r)
 
 
 def band_frame(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sunkit.cloud.fastnp import median
 from sunkit.cloud.surface import cross3
 from sunkit.errors import MeasurementError
 from sunkit.measure.results import ThicknessResult
@@ -97,8 +98,8 @@ def sector_thicknesses(
         if len(seg_t) < min_points:
             continue
         hi, lo_ = seg_t.max(), seg_t.min()
-        up.append(np.median(seg_t[seg_t >= hi - curve_tol_mm]))
-        lo.append(np.median(seg_t[seg_t <= lo_ + curve_tol_mm]))
+        up.append(median(seg_t[seg_t >= hi - curve_tol_mm]))
+        lo.append(median(seg_t[seg_t <= lo_ + curve_tol_mm]))
         cs.append(0.5 * (edges[seg_i[0]] + edges[seg_i[0] + 1]))
     return np.asarray(cs), np.asarray(up), np.asarray(lo)
 

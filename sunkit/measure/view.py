@@ -31,6 +31,7 @@ import cv2
 import numpy as np
 
 from sunkit.cloud.denoise import depth_inliers
+from sunkit.cloud.fastnp import quantile
 from sunkit.cloud.fill import fill
 from sunkit.cloud.pose import standardize_pose
 from sunkit.cloud.project import (
@@ -139,14 +140,17 @@ def drop_stray_fragments(
     *,
     mm_per_unit: float = 1.0,
     margin: float = 0.6,
+    image_size: tuple[int, int] | None = None,
+    origin: tuple[int, int] = (0, 0),
 ) -> tuple[np.ndarray, object, int]:
     """Remove mask fragments that lie at another depth than the region's largest fragment.
 
     Parameters
     ----------
     masks : (C, H, W) bool
+        The masks, or a window of them holding every mask pixel (see ``origin``).
     depth : (H, W) array
-        Depth image; ``depth * mm_per_unit`` is millimetres, 0 = no measurement.
+        Depth image (the same window); ``depth * mm_per_unit`` is millimetres, 0 = no measurement.
     fx : float
         Focal length in pixels (turns the fragment's size in pixels into mm).
     polygons : dict, list of LabelInstance or None
@@ -156,6 +160,10 @@ def drop_stray_fragments(
         Millimetres per depth unit.
     margin : float, keyword-only
         See ``MeasureConfig.stray_margin`` (0 keeps everything).
+    image_size : (int, int) or None, keyword-only
+        ``(width, height)`` of the whole image the polygons are normalised to (default: the masks' size).
+    origin : (int, int), keyword-only
+        Image pixel ``(x0, y0)`` of the window's top-left pixel.
 
     Returns
     -------
@@ -168,7 +176,9 @@ def drop_stray_fragments(
     """
     if margin <= 0:
         return masks, polygons, 0
-    h, w = masks.shape[1:]
+    hw, ww = masks.shape[1:]
+    w, h = (ww, hw) if image_size is None else (int(image_size[0]), int(image_size[1]))
+    x0, y0 = int(origin[0]), int(origin[1])
     info = {}  # class -> (labels, main label, per-fragment depths in mm)
     depth_main: list[float] = []
     for c in range(masks.shape[0]):
@@ -216,7 +226,8 @@ def drop_stray_fragments(
                 return True
             px = rasterize_polygons([np.asarray(poly, dtype=np.float64).reshape(-1, 2) * (w, h)], h, w)
             area = int(px.sum())
-            return area == 0 or int((px & dropped[cls]).sum()) * 2 <= area
+            inside = px[y0 : y0 + hw, x0 : x0 + ww] & dropped[cls]
+            return area == 0 or int(inside.sum()) * 2 <= area
 
         if isinstance(polygons, dict):
             polygons = {c: [q for q in ps if keep(int(c), q)] for c, ps in polygons.items()}
@@ -521,15 +532,17 @@ def _band_outline(band, rays: np.ndarray, pts: np.ndarray, tol: float) -> np.nda
     the band's measured points along the axis (silhouette rays and far hits carry no position)."""
     bnd, hit = band.intersect_rays(rays)
     tp = band.axial(pts)
-    lo, hi = np.percentile(tp, [0.5, 99.5])
+    lo, hi = quantile(tp, [0.005, 0.995])
     margin = 8 * tol + 0.5 * (hi - lo)
     tb = band.axial(bnd)
     return bnd[hit & (tb > lo - margin) & (tb < hi + margin)]
 
 
-def _outline_score(band, rays, pts, cfg: MeasureConfig, tol: float) -> int:
-    """How planar the band outline's two boundary curves are around this band's axis."""
-    bnd = _band_outline(band, rays, pts, tol)
+def _outline_score(band, rays, pts, cfg: MeasureConfig, tol: float, bnd: np.ndarray | None = None) -> int:
+    """How planar the band outline's two boundary curves are around this band's axis (``bnd``:
+    the outline :func:`_band_outline` gives for this band, when already computed)."""
+    if bnd is None:
+        bnd = _band_outline(band, rays, pts, tol)
     theta_max = visible_theta_max(band, limb_margin_deg=cfg.limb_margin_deg, sector_deg=cfg.sector_deg)
     try:
         return fit_band_planes(bnd, band.point, band.axis, theta_max=theta_max, sector_deg=cfg.sector_deg,
@@ -545,11 +558,11 @@ def _refine_band(pts, axis0, rays, cfg: MeasureConfig, tol: float, taper: bool, 
     band = fit_cylinder(pts, axis=axis0, taper=taper)
     if rays is None or cfg.axis_refine_iters == 0:
         return band, 0
-    best, best_score = band, _outline_score(band, rays, pts, cfg, tol)
+    bnd = _band_outline(band, rays, pts, tol)
+    best, best_score = band, _outline_score(band, rays, pts, cfg, tol, bnd)
     if trusted and best_score < cfg.min_outline_points:
         return best, best_score  # too little outline to correct a trusted (disc) axis with
     for _ in range(cfg.axis_refine_iters):
-        bnd = _band_outline(band, rays, pts, tol)
         theta_max = visible_theta_max(band, limb_margin_deg=cfg.limb_margin_deg, sector_deg=cfg.sector_deg)
         try:
             planes = fit_band_planes(bnd, band.point, band.axis, theta_max=theta_max, sector_deg=cfg.sector_deg,
@@ -560,7 +573,8 @@ def _refine_band(pts, axis0, rays, cfg: MeasureConfig, tol: float, taper: bool, 
         if turn < 0.05 or turn > 25.0:
             break
         band = fit_cylinder(pts, axis=planes.axis, taper=taper)
-        score = _outline_score(band, rays, pts, cfg, tol)
+        bnd = _band_outline(band, rays, pts, tol)
+        score = _outline_score(band, rays, pts, cfg, tol, bnd)
         if score > best_score:
             best, best_score = band, score
     return best, best_score
@@ -590,7 +604,7 @@ def _silhouette_diameter(run: _Run, pts: np.ndarray, axis: np.ndarray) -> float:
     if len(beta) < 6:
         return float("nan")
     alpha = 0.5 * float(beta.max() - beta.min())
-    f = float(np.percentile(np.linalg.norm(pp, axis=1), 1.0))
+    f = quantile(np.linalg.norm(pp, axis=1), 0.01)
     sa = np.sin(min(alpha, np.radians(80.0)))
     return float(2.0 * f * sa / (1.0 - sa))
 
@@ -623,7 +637,7 @@ def _side_diameter(run: _Run, pts, bnd, band, axis) -> float:
         d = dist[side == s]
         if len(d) < 3:
             return float(2.0 * band.radius_mm)
-        r_sides.append(float(np.quantile(d, 0.98)))
+        r_sides.append(quantile(d, 0.98))
     return float(sum(r_sides))
 
 
@@ -674,9 +688,15 @@ def measure_view(
         )
     m = m.astype(bool)
     pid = "" if capture.plant_id is None else str(capture.plant_id)
-    m, polygons, n_stray = drop_stray_fragments(m, capture.depth, capture.intrinsics.fx, polygons,
-                                                mm_per_unit=capture.intrinsics.mm_per_unit,
-                                                margin=cfg.stray_margin)
+    # fragments are labelled in the window around every mask pixel, not the whole image
+    y0, y1, x0, x1 = _roi(m, 1)
+    win, polygons, n_stray = drop_stray_fragments(
+        m[:, y0:y1, x0:x1], capture.depth[y0:y1, x0:x1], capture.intrinsics.fx, polygons,
+        mm_per_unit=capture.intrinsics.mm_per_unit, margin=cfg.stray_margin, image_size=(w, h), origin=(x0, y0),
+    )
+    if n_stray:
+        m = m.copy()
+        m[:, y0:y1, x0:x1] = win
     run = _Run(capture, m, view, cfg, polygons)
     if n_stray:
         run.flag("stray_fragments_dropped")

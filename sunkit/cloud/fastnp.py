@@ -1,0 +1,67 @@
+"""Small-array numerics without numpy's per-call overhead.
+
+The side-view axis search calls medians and quantiles hundreds of times per capture on arrays of
+a few hundred to a few thousand values, where ``np.median`` / ``np.quantile`` spend about half
+their time in argument handling. :func:`median` and :func:`quantile` give bit-identical results to
+``np.median`` / ``np.quantile`` (``method="linear"``, numpy's interpolation formula included) on
+finite 1-D input, in about half the time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["median", "quantile"]
+
+
+def median(x: np.ndarray) -> float:
+    """Median of a finite 1-D array (``np.median``); NaN for an empty one.
+
+    Parameters
+    ----------
+    x : (N,) float
+
+    Returns
+    -------
+    float
+    """
+    a = np.asarray(x, dtype=np.float64).ravel()
+    n = a.size
+    if n == 0:
+        return float("nan")
+    k = n // 2
+    if n % 2:
+        return float(np.partition(a, k)[k])
+    p = np.partition(a, [k - 1, k])
+    return float(np.mean(p[k - 1 : k + 1]))
+
+
+def quantile(x: np.ndarray, q):
+    """Quantile(s) of a finite 1-D array, ``np.quantile(x, q)`` with the default linear method.
+
+    Parameters
+    ----------
+    x : (N,) float, N >= 1
+    q : float or sequence of float in [0, 1]
+
+    Returns
+    -------
+    float, or (len(q),) float64 for a sequence ``q``
+    """
+    a = np.asarray(x, dtype=np.float64).ravel()
+    n = a.size
+    if n == 0:
+        raise ValueError("quantile of an empty array")
+    qs = np.atleast_1d(np.asarray(q, dtype=np.float64))
+    virt = qs * (n - 1)
+    lo = np.floor(virt).astype(np.intp)
+    lo = np.clip(lo, 0, n - 1)
+    hi = np.minimum(lo + 1, n - 1)
+    p = np.partition(a, np.unique(np.concatenate([lo, hi])))
+    av, bv = p[lo], p[hi]
+    t = virt - lo
+    # numpy's _lerp: a + (b - a) t, computed from the nearer end for t >= 0.5
+    d = bv - av
+    out = np.where(t >= 0.5, bv - d * (1.0 - t), av + d * t)
+    out = np.where(hi == lo, av, out)
+    return float(out[0]) if np.ndim(q) == 0 else out
