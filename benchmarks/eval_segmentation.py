@@ -139,6 +139,9 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--limit", type=int, default=None, help="first N plants only")
     p.add_argument("--no-oracle", action="store_true", help="skip the ground-truth-label measurement")
     p.add_argument("--no-e2e", action="store_true", help="segmentation metrics only")
+    p.add_argument("--e2e-only", action="store_true", help="skip the segmentation metrics (segment and measure only)")
+    p.add_argument("--zoom-conf", type=float, default=0.05,
+                   help="first-pass threshold that places the zoom crop (sunkit.seg.predict.Predictor)")
     p.add_argument("--card", default=None, help="verify DATA against this dataset card first")
     p.add_argument("--device", default="cpu")
     p.add_argument("--zoom", choices=("auto", "on", "off"), default="auto",
@@ -178,30 +181,34 @@ def main(argv: list[str] | None = None) -> dict:
                      "data": str(data.resolve()), "weights": str(weights.resolve()), "imgsz": imgsz,
                      "conf": ns.conf, "merge": ns.merge, "limit": ns.limit, "refine_surface": ns.refine_surface, "variant": meta.get("variant"),
                      "weights_epochs": meta.get("epochs"), "classes": meta.get("classes")}
-    t0 = time.perf_counter()
-    seg = validate(model, samples, split=None, imgsz=imgsz, batch=8, device=ns.device, classes=meta["classes"],
-                   progress=True)
-    summary["validate_s"] = round(time.perf_counter() - t0, 1)
-    summary["segmentation"] = seg
-    (out / "seg_metrics.json").write_text(json.dumps(seg, indent=2) + "\n")
-    _print_seg(f"segmentation on {int(seg['n_images'])} images (imgsz {imgsz}):", seg)
-
+    summary["zoom_conf"] = ns.zoom_conf
     zoom = {"auto": None, "on": True, "off": False}[ns.zoom]
     refine = (0,) if ns.refine_surface else ()
-    val_predictor = load_predictor(weights, device=ns.device, imgsz=imgsz, conf=0.001, zoom=zoom,
-                                   refine_classes=refine)
-    val_predictor.max_det = 30
-    summary["zoom"] = val_predictor.zoom
-    t0 = time.perf_counter()
-    seg_pred = validate_predictor(val_predictor, samples, progress=True)
-    summary["validate_predictor_s"] = round(time.perf_counter() - t0, 1)
-    summary["segmentation_predictor"] = seg_pred
-    (out / "seg_metrics_predictor.json").write_text(json.dumps(seg_pred, indent=2) + "\n")
-    _print_seg(f"deployed predictor (zoom {val_predictor.zoom}), masks at the original resolution:", seg_pred)
+    seg_pred: dict = {}
+    if not ns.e2e_only:
+        t0 = time.perf_counter()
+        seg = validate(model, samples, split=None, imgsz=imgsz, batch=8, device=ns.device, classes=meta["classes"],
+                       progress=True)
+        summary["validate_s"] = round(time.perf_counter() - t0, 1)
+        summary["segmentation"] = seg
+        (out / "seg_metrics.json").write_text(json.dumps(seg, indent=2) + "\n")
+        _print_seg(f"segmentation on {int(seg['n_images'])} images (imgsz {imgsz}):", seg)
+
+        val_predictor = load_predictor(weights, device=ns.device, imgsz=imgsz, conf=0.001, zoom=zoom,
+                                       refine_classes=refine)
+        val_predictor.max_det = 30
+        summary["zoom"] = val_predictor.zoom
+        t0 = time.perf_counter()
+        seg_pred = validate_predictor(val_predictor, samples, progress=True)
+        summary["validate_predictor_s"] = round(time.perf_counter() - t0, 1)
+        summary["segmentation_predictor"] = seg_pred
+        (out / "seg_metrics_predictor.json").write_text(json.dumps(seg_pred, indent=2) + "\n")
+        _print_seg(f"deployed predictor (zoom {val_predictor.zoom}), masks at the original resolution:", seg_pred)
 
     if not ns.no_e2e:
         predictor = load_predictor(weights, device=ns.device, imgsz=imgsz, conf=ns.conf, zoom=zoom,
-                                   merge=ns.merge, refine_classes=refine)
+                                   merge=ns.merge, refine_classes=refine, zoom_conf=ns.zoom_conf)
+        summary["zoom"] = predictor.zoom
         t0 = time.perf_counter()
         seg_csv = segment_samples(samples, out / "segment", weights=weights, predictor=predictor, progress=True)
         summary["segment_s"] = round(time.perf_counter() - t0, 1)

@@ -213,3 +213,38 @@ def test_zoom_predictor_falls_back_to_the_first_pass_when_the_crop_finds_nothing
     res = Predictor(FirstPassOnlyModel(), imgsz=128, zoom=True).predict(color)
     one = Predictor(FirstPassOnlyModel(), imgsz=128).predict(color)
     assert len(res.scores) and np.array_equal(res.masks, one.masks)
+
+
+class WeakFirstPassModel(ContentModel):
+    """Scores the regions 0.1 in the whole 640x480 image (letterbox with padding rows) and as
+    usual in the square crop: a head found only weakly until it is magnified."""
+
+    def __init__(self, crop_finds: bool = True):
+        super().__init__()
+        self.crop_finds = crop_finds
+
+    def forward(self, x):
+        preds, proto = super().forward(x)
+        preds = preds.clone()
+        if x.shape[2] != x.shape[3]:
+            preds[:, 4:6] = preds[:, 4:6].clamp(max=0.1)
+        elif not self.crop_finds:
+            preds[:, 4:6] = 0.0
+        return preds, proto
+
+
+def test_zoom_first_pass_places_the_crop_from_weak_detections_but_returns_only_confident_ones():
+    color, gt, _ = _thin_rim_scene()
+    res = Predictor(WeakFirstPassModel(), imgsz=128, conf=0.25, zoom=True).predict(color)
+    assert sorted(res.classes.tolist()) == [0, 1] and (res.scores > 0.25).all()
+    assert _iou(res.masks[1], gt[1]) > 0.6
+    # with the crop threshold at conf, the weak head is never magnified
+    off = Predictor(WeakFirstPassModel(), imgsz=128, conf=0.25, zoom=True, zoom_conf=0.25).predict(color)
+    assert len(off.scores) == 0 and not off.masks.any()
+    # the crop finds nothing: the weak first-pass detections stay below conf, so nothing is returned
+    none = Predictor(WeakFirstPassModel(crop_finds=False), imgsz=128, conf=0.25, zoom=True).predict(color)
+    assert len(none.scores) == 0 and not none.masks.any()
+    low = Predictor(WeakFirstPassModel(crop_finds=False), imgsz=128, conf=0.05, zoom=True).predict(color)
+    assert low.classes.tolist() == [0] and low.masks[0].any()  # the thin rim is lost in one pass
+    with pytest.raises(ValidationError, match="zoom_conf"):
+        Predictor(ContentModel(), imgsz=128, zoom=True, zoom_conf=1.5)

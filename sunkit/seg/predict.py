@@ -17,8 +17,10 @@ Two-pass ("zoom") prediction, for weights trained with zoom crops
 a square crop around it (side ``zoom_margin`` x the long side of the head box, cut by
 :func:`sunkit.seg.letterbox.crop_square`) is segmented by a second pass, and its masks and boxes are
 placed back into the original image. At 320 px a whole 640x480 image leaves a 10 mm rim at 1 m about
-0.75 prototype cells high; the crop magnifies the head about 3.5x, so the thin rim survives. When
-either pass finds nothing, the first pass's result is returned.
+0.75 prototype cells high; the crop magnifies the head about 3.5x, so the thin rim survives. The
+first pass places the crop from detections down to ``zoom_conf`` (0.05): a small or distant head is
+often found only weakly in the whole image and confidently in the crop. When the crop yields
+nothing, the first pass's detections above ``conf`` are returned.
 
 Class masks: :attr:`SegResult.masks` holds one mask per class. With ``merge="best"`` (default) it is
 the mask of the class's highest-confidence detection: the model is trained with all fragments of a
@@ -364,6 +366,11 @@ class Predictor:
         Two-pass prediction (module docstring); for weights trained with zoom crops.
     zoom_margin : float
         Side of the second-pass crop as a multiple of the head box's long side.
+    zoom_conf : float
+        Confidence threshold of the first pass when it only places the crop (``conf`` if lower). A
+        small or distant head, or a side view showing little disc, is often found only weakly in the
+        whole image and then confidently in the magnified crop; the detections returned still pass
+        ``conf``.
     """
 
     def __init__(
@@ -384,6 +391,7 @@ class Predictor:
         refine_eps: float = 1e-3,
         zoom: bool = False,
         zoom_margin: float = 1.4,
+        zoom_conf: float = 0.05,
     ) -> None:
         if merge not in MERGE_MODES:
             raise ValidationError(f"merge: expected one of {', '.join(MERGE_MODES)}, got {merge!r}")
@@ -406,8 +414,11 @@ class Predictor:
         self.refine_eps = float(refine_eps)
         if not zoom_margin >= 1.0:
             raise ValidationError(f"zoom_margin: expected a number >= 1, got {zoom_margin!r}")
+        if not 0.0 <= zoom_conf <= 1.0:
+            raise ValidationError(f"zoom_conf: expected a value in [0, 1], got {zoom_conf!r}")
         self.zoom = bool(zoom)
         self.zoom_margin = float(zoom_margin)
+        self.zoom_conf = float(zoom_conf)
 
     def _forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         out = self.model(x)
@@ -432,13 +443,16 @@ class Predictor:
         color = np.asarray(color)
         if color.ndim != 3 or color.shape[2] != 3 or color.dtype != np.uint8:
             raise ValidationError(f"color: expected (H, W, 3) uint8 RGB, got {color.shape} {color.dtype}")
-        first = self._predict_once(color)
-        window = self.zoom_window(first) if self.zoom else None
-        if window is None:
-            return first
-        crop, origin = crop_square(color, *window)
-        second = _paste(self._predict_once(crop), origin, color.shape[:2])
-        return second if len(second.scores) else first
+        if not self.zoom:
+            return self._predict_once(color)
+        first = self._predict_once(color, conf=min(self.zoom_conf, self.conf))
+        window = self.zoom_window(first)
+        if window is not None:
+            crop, origin = crop_square(color, *window)
+            second = _paste(self._predict_once(crop), origin, color.shape[:2])
+            if len(second.scores):
+                return second
+        return _above(first, self.conf)
 
     def zoom_window(self, first: SegResult) -> tuple[tuple[float, float], float] | None:
         """Centre ``(x, y)`` and side (px) of the second-pass crop for a first-pass result; None
@@ -449,13 +463,14 @@ class Predictor:
         side = max(box[2] - box[0], box[3] - box[1]) * self.zoom_margin
         return ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2), side
 
-    def _predict_once(self, color: np.ndarray) -> SegResult:
+    def _predict_once(self, color: np.ndarray, conf: float | None = None) -> SegResult:
         h0, w0 = color.shape[:2]
         img, ratio, pad = letterbox(color, (self.imgsz, self.imgsz), auto=self.auto, stride=32)
         x = torch.from_numpy(np.ascontiguousarray(img)).to(self.device).permute(2, 0, 1)[None].float() / 255.0
         preds, proto = self._forward(x)
         nc = preds.shape[1] - 4 - proto.shape[1]
-        det = non_max_suppression(preds.float(), conf=self.conf, iou=self.iou, max_det=self.max_det, nc=nc)[0]
+        conf = self.conf if conf is None else conf
+        det = non_max_suppression(preds.float(), conf=conf, iou=self.iou, max_det=self.max_det, nc=nc)[0]
         mapping = self.classes if self.classes is not None else list(range(nc))
         if len(mapping) != nc:
             raise ModelError(f"classes: the model has {nc} output classes, got a mapping of {len(mapping)}")
@@ -483,13 +498,29 @@ class Predictor:
             scores_np = np.zeros(0)
             cls_np = np.zeros(0, dtype=np.int64)
             inst_np = np.zeros((0, h0, w0), dtype=bool)
-        masks = np.zeros((self.num_classes, h0, w0), dtype=bool)
-        for cls in range(self.num_classes):
-            idx = np.nonzero(cls_np == cls)[0]
-            if len(idx) == 0:
-                continue
-            masks[cls] = inst_np[idx[0]] if self.merge == "best" else inst_np[idx].any(0)
-        return SegResult(masks, boxes_np, scores_np, cls_np, inst_np, self.merge)
+        return _result(inst_np, boxes_np, scores_np, cls_np, self.num_classes, self.merge)
+
+
+def _result(inst: np.ndarray, boxes: np.ndarray, scores: np.ndarray, classes: np.ndarray, num_classes: int,
+            merge: str) -> SegResult:
+    """A SegResult from detections sorted by score, with the per-class masks made by ``merge``."""
+    h0, w0 = inst.shape[1:]
+    masks = np.zeros((num_classes, h0, w0), dtype=bool)
+    for cls in range(num_classes):
+        idx = np.nonzero(classes == cls)[0]
+        if len(idx) == 0:
+            continue
+        masks[cls] = inst[idx[0]] if merge == "best" else inst[idx].any(0)
+    return SegResult(masks, boxes, scores, classes, inst, merge)
+
+
+def _above(res: SegResult, conf: float) -> SegResult:
+    """The detections of ``res`` scoring above ``conf`` (class masks rebuilt from them)."""
+    keep = res.scores > conf  # as NMS compares
+    if keep.all():
+        return res
+    return _result(res.instance_masks[keep], res.boxes[keep], res.scores[keep], res.classes[keep],
+                   res.masks.shape[0], res.merge)
 
 
 def head_box(result: SegResult, *, grow: float = 0.25) -> np.ndarray | None:
@@ -556,6 +587,7 @@ def load_predictor(
     merge: str = "best",
     refine_classes: Sequence[int] = (),
     zoom: bool | None = None,
+    zoom_conf: float = 0.05,
 ) -> Predictor:
     """Load trained weights into a :class:`Predictor`.
 
@@ -576,6 +608,8 @@ def load_predictor(
     zoom : bool, optional
         Two-pass prediction (see :class:`Predictor`); default: on when the weights were trained with
         zoom crops (``zoom > 0`` in their training config).
+    zoom_conf : float
+        First-pass threshold that places the zoom crop (see :class:`Predictor`).
 
     Returns
     -------
@@ -613,6 +647,7 @@ def load_predictor(
         merge=merge,
         refine_classes=refine_classes,
         zoom=zoom,
+        zoom_conf=zoom_conf,
     )
 
 
