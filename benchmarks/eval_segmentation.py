@@ -129,6 +129,8 @@ def _print_seg(title: str, seg: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> dict:
+    from sunkit.seg.predict import DEFAULT_FLIP_TTA, DEFAULT_MASK_THRESHOLD
+
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("data", nargs="?", default=str(ROOT / "data" / "benchmark"))
     p.add_argument("--weights", default=None, help="weights or checkpoint (default: shipped weights)")
@@ -142,8 +144,15 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--e2e-only", action="store_true", help="skip the segmentation metrics (segment and measure only)")
     p.add_argument("--zoom-conf", type=float, default=0.05,
                    help="first-pass threshold that places the zoom crop (sunkit.seg.predict.Predictor)")
+    p.add_argument("--flip-tta", choices=("on", "off"), default="on" if DEFAULT_FLIP_TTA else "off",
+                   help="test-time flip of the (second) pass (default: the deployed "
+                        "sunkit.seg.predict.DEFAULT_FLIP_TTA)")
+    p.add_argument("--mask-threshold", type=float, nargs="+", default=list(DEFAULT_MASK_THRESHOLD), metavar="P",
+                   help="mask probability threshold, one or one per class (default: the deployed "
+                        "sunkit.seg.predict.DEFAULT_MASK_THRESHOLD)")
     p.add_argument("--card", default=None, help="verify DATA against this dataset card first")
     p.add_argument("--device", default="cpu")
+    p.add_argument("--threads", type=int, default=2, help="torch intra-op threads")
     p.add_argument("--zoom", choices=("auto", "on", "off"), default="auto",
                    help="two-pass prediction (default: as the weights were trained)")
     p.add_argument("--merge", choices=("best", "union"), default="best",
@@ -161,7 +170,7 @@ def main(argv: list[str] | None = None) -> dict:
     from sunkit.seg.val import validate, validate_predictor
     from sunkit.seg.weights import load_weights
 
-    torch.set_num_threads(2)
+    torch.set_num_threads(ns.threads)
     data, out = Path(ns.data), Path(ns.out)
     out.mkdir(parents=True, exist_ok=True)
     if ns.card:
@@ -182,6 +191,9 @@ def main(argv: list[str] | None = None) -> dict:
                      "conf": ns.conf, "merge": ns.merge, "limit": ns.limit, "refine_surface": ns.refine_surface, "variant": meta.get("variant"),
                      "weights_epochs": meta.get("epochs"), "classes": meta.get("classes")}
     summary["zoom_conf"] = ns.zoom_conf
+    mask_thr = ns.mask_threshold[0] if len(ns.mask_threshold) == 1 else ns.mask_threshold
+    tta = {"flip_tta": ns.flip_tta == "on", "mask_threshold": mask_thr}
+    summary.update(tta)
     zoom = {"auto": None, "on": True, "off": False}[ns.zoom]
     refine = (0,) if ns.refine_surface else ()
     seg_pred: dict = {}
@@ -195,19 +207,22 @@ def main(argv: list[str] | None = None) -> dict:
         _print_seg(f"segmentation on {int(seg['n_images'])} images (imgsz {imgsz}):", seg)
 
         val_predictor = load_predictor(weights, device=ns.device, imgsz=imgsz, conf=0.001, zoom=zoom,
-                                       refine_classes=refine)
+                                       refine_classes=refine, **tta)
         val_predictor.max_det = 30
         summary["zoom"] = val_predictor.zoom
         t0 = time.perf_counter()
-        seg_pred = validate_predictor(val_predictor, samples, progress=True)
+        seg_pred, by_view = validate_predictor(val_predictor, samples, progress=True, by="view")
+        summary["segmentation_predictor_by_view"] = by_view
         summary["validate_predictor_s"] = round(time.perf_counter() - t0, 1)
         summary["segmentation_predictor"] = seg_pred
         (out / "seg_metrics_predictor.json").write_text(json.dumps(seg_pred, indent=2) + "\n")
         _print_seg(f"deployed predictor (zoom {val_predictor.zoom}), masks at the original resolution:", seg_pred)
+        for view, m in by_view.items():
+            _print_seg(f"  ... {view} views only:", m)
 
     if not ns.no_e2e:
         predictor = load_predictor(weights, device=ns.device, imgsz=imgsz, conf=ns.conf, zoom=zoom,
-                                   merge=ns.merge, refine_classes=refine, zoom_conf=ns.zoom_conf)
+                                   merge=ns.merge, refine_classes=refine, zoom_conf=ns.zoom_conf, **tta)
         summary["zoom"] = predictor.zoom
         t0 = time.perf_counter()
         seg_csv = segment_samples(samples, out / "segment", weights=weights, predictor=predictor, progress=True)

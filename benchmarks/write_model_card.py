@@ -183,6 +183,17 @@ def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None =
                                                                "mask_R", "mask_map50", "mask_map")]
                     lines.append(f"| {name} | " + " | ".join(_fmt(v, 3) for v in vals) + " |")
             lines.append("")
+        by_view = summary.get("segmentation_predictor_by_view") or {}
+        if by_view:
+            lines += ["The same, per view (a front view shows the rim only as slivers at the disc's margin):", "",
+                      "| view | class | box mAP50 | mask P | mask R | mask mAP50 | mask mAP50-95 |",
+                      "|---|---|---|---|---|---|---|"]
+            for view, m in by_view.items():
+                for name in ("disc_surface", "disc_edge"):
+                    if f"mask_map50_{name}" in m:
+                        vals = [m.get(f"{k}_{name}") for k in ("box_map50", "mask_P", "mask_R", "mask_map50", "mask_map")]
+                        lines.append(f"| {view} | {name} | " + " | ".join(_fmt(v, 3) for v in vals) + " |")
+            lines.append("")
         if summary.get("full_res_iou"):
             lines += [f"Mask IoU at the original image resolution (`sunkit segment`, conf {summary.get('conf')}, "
                       "written polygons vs GT labels):", "", "| class, view | mean IoU | min IoU | n |",

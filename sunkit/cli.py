@@ -103,12 +103,25 @@ def segment(
         typer.Option("--zoom/--no-zoom", help="Two-pass prediction: whole image, then a crop around the head "
                      "(default: as the weights were trained)."),
     ] = None,
+    flip_tta: Annotated[
+        bool | None,
+        typer.Option("--flip-tta/--no-flip-tta", help="Also segment the mirrored image and fuse the two "
+                     "(default: sunkit.seg.predict.DEFAULT_FLIP_TTA)."),
+    ] = None,
+    mask_threshold: Annotated[
+        list[float] | None,
+        typer.Option("--mask-threshold", help="Mask probability threshold; once for all classes, or twice "
+                     "(disc_surface, disc_edge). Default: sunkit.seg.predict.DEFAULT_MASK_THRESHOLD."),
+    ] = None,
     quiet: Quiet = False,
 ) -> None:
     """Segment disc surface and disc edge with the MBLA-YOLO model."""
-    from sunkit.seg.predict import segment_samples
+    from sunkit.seg.predict import DEFAULT_FLIP_TTA, DEFAULT_MASK_THRESHOLD, segment_samples
 
-    path = segment_samples(samples_csv, out, weights=weights, conf=conf, zoom=zoom, progress=not quiet)
+    thr = DEFAULT_MASK_THRESHOLD if not mask_threshold else (
+        mask_threshold[0] if len(mask_threshold) == 1 else tuple(mask_threshold))
+    path = segment_samples(samples_csv, out, weights=weights, conf=conf, zoom=zoom, progress=not quiet,
+                           flip_tta=DEFAULT_FLIP_TTA if flip_tta is None else flip_tta, mask_threshold=thr)
     typer.echo(f"wrote {path}")
 
 

@@ -242,6 +242,28 @@ def test_masks_in_boxes_equals_full_resample_then_crop():
     np.testing.assert_array_equal(masks_in_boxes(logits, boxes, ratio, pad, (50, 70)), full.numpy())
 
 
+def test_masks_in_boxes_thresholds_and_soft_probabilities_agree():
+    from sunkit.seg.predict import crop_to_boxes, masks_in_boxes
+
+    g = torch.Generator().manual_seed(4)
+    _, ratio, pad = letterbox(np.zeros((50, 70, 3), np.uint8), (64, 64))
+    logits = torch.randn(3, 16, 16, generator=g, dtype=torch.float64)
+    boxes = torch.tensor([[3.2, 4.7, 40.1, 30.5], [0.0, 0.0, 70.0, 50.0], [60.0, 45.0, 61.0, 45.2]], dtype=torch.float64)
+    prob = torch.sigmoid(resample_logits(logits, ratio, pad, (50, 70)))
+    thr = np.array([0.3, 0.7, 0.5])
+    full = crop_to_boxes((prob > torch.tensor(thr)[:, None, None]).double(), boxes) > 0
+    out, soft = masks_in_boxes(logits, boxes, ratio, pad, (50, 70), thresholds=thr, soft=[0, 1, 2])
+    np.testing.assert_array_equal(out, full.numpy())
+    assert sorted(soft) == [0, 1]  # the third box holds no pixel centre
+    r0, c0, p = soft[1]
+    assert (r0, c0, p.shape) == (0, 0, (50, 70)) and p.dtype == np.float32
+    np.testing.assert_allclose(p, prob[1].numpy(), atol=1e-6)
+    r0, c0, p = soft[0]
+    assert (r0, c0) == (5, 3)
+    np.testing.assert_array_equal(p > thr[0], out[0][r0:r0 + p.shape[0], c0:c0 + p.shape[1]])
+    assert out[0].sum() == (p > thr[0]).sum()  # nothing outside the box
+
+
 def test_guided_filter_snaps_blurred_mask_to_image_edge():
     from sunkit.seg.predict import guided_filter
 

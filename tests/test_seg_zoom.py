@@ -248,3 +248,101 @@ def test_zoom_first_pass_places_the_crop_from_weak_detections_but_returns_only_c
     assert low.classes.tolist() == [0] and low.masks[0].any()  # the thin rim is lost in one pass
     with pytest.raises(ValidationError, match="zoom_conf"):
         Predictor(ContentModel(), imgsz=128, zoom=True, zoom_conf=1.5)
+
+
+def test_validate_predictor_groups_the_metrics_by_view(tmp_path):
+    csv = _write_scene(tmp_path / "scene")
+    df = pd.read_csv(csv)
+    blank = np.zeros((H0, W0, 3), np.uint8)  # a second capture in which the model finds nothing
+    intr = Intrinsics(width=W0, height=H0, fx=600.0, fy=600.0, cx=W0 / 2, cy=H0 / 2)
+    write_capture(Capture(blank, np.full((H0, W0), 500, np.uint16), intr), tmp_path / "scene" / "c2.png",
+                  tmp_path / "scene" / "d2.png", tmp_path / "scene" / "i2.json")
+    front = df.iloc[0].to_dict() | {"view": "front", "color": "c2.png", "depth": "d2.png", "intrinsics": "i2.json"}
+    pd.concat([df, pd.DataFrame([front])]).to_csv(csv, index=False)
+    pred = Predictor(ContentModel(), imgsz=128, conf=0.001, zoom=True)
+    every, by_view = validate_predictor(pred, csv, by="view")
+    assert sorted(by_view) == ["front", "side"] and every == validate_predictor(pred, csv)
+    assert by_view["side"]["mask_map50_disc_edge"] == pytest.approx(0.995) and by_view["side"]["n_images"] == 1
+    assert by_view["front"]["mask_map50_disc_edge"] == 0.0 and by_view["front"]["mask_R_disc_surface"] == 0.0
+    assert 0.0 < every["mask_map50_disc_edge"] < 0.995  # half of the instances found
+    with pytest.raises(ValidationError, match="no column 'camera'"):
+        validate_predictor(pred, csv, by="camera")
+
+
+# --- test-time flip -------------------------------------------------------------------------------
+
+
+class LeftHalfMaskModel(ContentModel):
+    """Boxes as ContentModel, but its red-mask prototype is switched off in the right half of the
+    input: a model that segments only one side of each region, as a biased real model may."""
+
+    def forward(self, x):
+        preds, proto = super().forward(x)
+        proto = proto.clone()
+        proto[:, 0, :, proto.shape[-1] // 2:] = -5.0
+        return preds, proto
+
+
+class MarkerModel(ContentModel):
+    """Finds the green region (class 1) only when a blue marker lies in the image's left half, i.e.
+    in the unmirrored run; scores it ``edge_score`` there."""
+
+    def __init__(self, edge_score: float):
+        super().__init__()
+        self.edge_score = edge_score
+
+    def forward(self, x):
+        preds, proto = super().forward(x)
+        preds = preds.clone()
+        blue = (x[0, 2] > 0.5) & (x[0, 0] < 0.5) & (x[0, 1] < 0.5)
+        cols = torch.nonzero(blue, as_tuple=True)[1]
+        left = len(cols) > 0 and cols.float().mean().item() < x.shape[3] / 2
+        preds[:, 5] = preds[:, 5].clamp(max=self.edge_score) if left else 0.0
+        return preds, proto
+
+
+def _marked_scene():
+    color, gt, labels = _thin_rim_scene()
+    color[200:260, 250:262] = (0, 0, 255)  # left of the head centre (x 300), inside the zoom crop
+    return color, gt
+
+
+def test_flip_tta_of_a_mirror_symmetric_model_matches_the_single_run():
+    color, gt, _ = _thin_rim_scene()
+    one = Predictor(ContentModel(), imgsz=128, zoom=True).predict(color)
+    tta = Predictor(ContentModel(), imgsz=128, zoom=True, flip_tta=True).predict(color)
+    assert tta.classes.tolist() == one.classes.tolist() and tta.scores == pytest.approx(one.scores)
+    np.testing.assert_allclose(tta.boxes, one.boxes, atol=1.0)
+    for c in (0, 1):
+        assert _iou(tta.masks[c], one.masks[c]) > 0.95 and _iou(tta.masks[c], gt[c]) > 0.6
+
+
+def test_flip_tta_averages_the_mirrored_probabilities_and_thresholds_them():
+    color, gt, _ = _thin_rim_scene()
+    cols = np.nonzero(gt[0].any(0))[0]
+    mid = (cols[0] + cols[-1] + 1) // 2
+    one = Predictor(LeftHalfMaskModel(), imgsz=128, zoom=True).predict(color)
+    assert not one.masks[0][:, mid + 4:].any()  # one run: the disc's right half is missing
+    low = Predictor(LeftHalfMaskModel(), imgsz=128, zoom=True, flip_tta=True, mask_threshold=(0.4, 0.5)).predict(color)
+    # each half is seen (p ~ 1) by one run and not (p ~ 0) by the other: mean ~ 0.5 > 0.4 -> both halves
+    assert _iou(low.masks[0], gt[0]) > 0.9 and _iou(low.masks[0], one.masks[0]) < 0.6
+    high = Predictor(LeftHalfMaskModel(), imgsz=128, zoom=True, flip_tta=True, mask_threshold=(0.6, 0.5)).predict(color)
+    assert not high.masks[0].any() and 0 not in high.classes.tolist()  # mean < 0.6 everywhere: dropped
+    assert _iou(high.masks[1], gt[1]) > 0.6  # the other class keeps its own threshold
+
+
+def test_flip_tta_scores_a_class_seen_by_one_run_as_half():
+    color, gt = _marked_scene()
+    base = Predictor(MarkerModel(0.8), imgsz=128, zoom=True).predict(color)
+    assert base.class_score(1) == pytest.approx(0.8)
+    tta = Predictor(MarkerModel(0.8), imgsz=128, zoom=True, flip_tta=True).predict(color)
+    assert tta.class_score(1) == pytest.approx(0.4) and tta.class_score(0) == pytest.approx(0.9)
+    assert _iou(tta.masks[1], base.masks[1]) > 0.95  # the mask of the one run that found it
+    weak = Predictor(MarkerModel(0.4), imgsz=128, zoom=True, flip_tta=True, conf=0.25).predict(color)
+    assert weak.class_score(1) is None and not weak.masks[1].any()  # 0.2 after fusion: below conf
+
+
+def test_predictor_rejects_bad_mask_thresholds():
+    for bad in (0.0, 1.0, (0.5,), (0.5, 0.5, 0.5), float("nan")):
+        with pytest.raises(ValidationError, match="mask_threshold"):
+            Predictor(ContentModel(), imgsz=128, mask_threshold=bad)

@@ -47,6 +47,8 @@ from sunkit.seg.letterbox import content_window, crop_square, letterbox, scale_b
 from sunkit.seg.nms import non_max_suppression
 
 __all__ = [
+    "DEFAULT_FLIP_TTA",
+    "DEFAULT_MASK_THRESHOLD",
     "DEFAULT_WEIGHTS",
     "MERGE_MODES",
     "SegResult",
@@ -65,6 +67,16 @@ logger = logging.getLogger(__name__)
 #: The shipped weights (``sunkit/weights/mbla-yolo.pt``).
 DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "mbla-yolo.pt"
 MERGE_MODES = ("best", "union")
+#: Deployed test-time flip (:func:`load_predictor`, ``sunkit segment``, ``sunkit measure --masks model``).
+#: Chosen, with :data:`DEFAULT_MASK_THRESHOLD`, on held-out scenes (the ``train`` card's val split and
+#: 120 plants of another seed, never the ``benchmark`` card): with the shipped weights the end-to-end
+#: thickness MAPE fell from 30.2 % to 21.1 % and the diameter MAPE from 1.30 % to 1.17 %
+#: (``benchmarks/measure_results.md``, "Test-time flip and mask thresholds").
+DEFAULT_FLIP_TTA = True
+#: Deployed mask probability thresholds per dataset class (disc_surface, disc_edge): the edge's is
+#: raised above the reference 0.5 because the rim thickness is the extent of the edge mask, and a
+#: mask that spills onto petals or the back of the head widens it.
+DEFAULT_MASK_THRESHOLD = (0.5, 0.6)
 
 
 @dataclass(frozen=True, eq=False)
@@ -212,7 +224,9 @@ def masks_in_boxes(
     refine: np.ndarray | None = None,
     radius_px: int = 8,
     eps: float = 1e-3,
-) -> np.ndarray:
+    thresholds: np.ndarray | None = None,
+    soft: Sequence[int] = (),
+) -> np.ndarray | tuple[np.ndarray, dict[int, tuple[int, int, np.ndarray]]]:
     """Binary masks at the original resolution, resampled only inside each box.
 
     Equal to ``crop_to_boxes(resample_logits(logits, ...), boxes) > 0`` but evaluates the bilinear
@@ -233,12 +247,22 @@ def masks_in_boxes(
         Which detections to refine with ``guide`` (default all).
     radius_px, eps
         Guided-filter window radius (original pixels) and regularisation.
+    thresholds : (N,) float, optional
+        Mask probability threshold of each detection (default 0.5, i.e. logit 0).
+    soft : sequence of int
+        Detections whose mask probabilities inside the box are returned as well.
 
     Returns
     -------
     (N, H, W) bool
+        Without ``soft``.
+    (N, H, W) bool, dict
+        With ``soft``: also ``{k: (row0, col0, (h_box, w_box) float32 probabilities)}`` for each
+        detection ``k`` in ``soft`` (box pixels from ``row0, col0``; empty boxes left out).
     """
     n = logits.shape[0]
+    thr = np.full(n, 0.5) if thresholds is None else np.asarray(thresholds, dtype=np.float64)
+    probs: dict[int, tuple[int, int, np.ndarray]] = {}
     h0, w0 = int(orig_shape[0]), int(orig_shape[1])
     ty, tx = _taps(logits, ratio, pad, orig_shape, proto_stride)
     out = np.zeros((n, h0, w0), dtype=bool)
@@ -251,7 +275,13 @@ def masks_in_boxes(
         if guide is None or (refine is not None and not refine[k]):
             sub_y = tuple(t[r0:r1] for t in ty)
             sub_x = tuple(t[c0:c1] for t in tx)
-            out[k, r0:r1, c0:c1] = (_bilinear(logits[k], sub_y, sub_x) > 0).cpu().numpy()  # [h_box, w_box]
+            lg = _bilinear(logits[k], sub_y, sub_x)  # [h_box, w_box]
+            if k in soft:
+                p = torch.sigmoid(lg).cpu().numpy().astype(np.float32)
+                probs[k] = (r0, c0, p)
+                out[k, r0:r1, c0:c1] = p > thr[k]
+            else:
+                out[k, r0:r1, c0:c1] = (lg > _logit(thr[k])).cpu().numpy()
             continue
         m = 2 * radius_px  # context around the box for the filter windows
         y0, y1, x0, x1 = max(r0 - m, 0), min(r1 + m, h0), max(c0 - m, 0), min(c1 + m, w0)
@@ -259,8 +289,16 @@ def masks_in_boxes(
         sub_x = tuple(t[x0:x1] for t in tx)
         prob = torch.sigmoid(_bilinear(logits[k], sub_y, sub_x)).cpu().numpy().astype(np.float32)
         q = guided_filter(guide[y0:y1, x0:x1], prob, radius_px=radius_px, eps=eps)
-        out[k, r0:r1, c0:c1] = q[r0 - y0 : r1 - y0, c0 - x0 : c1 - x0] > 0.5
-    return out
+        q = q[r0 - y0 : r1 - y0, c0 - x0 : c1 - x0]
+        out[k, r0:r1, c0:c1] = q > thr[k]
+        if k in soft:
+            probs[k] = (r0, c0, np.clip(q, 0.0, 1.0).astype(np.float32))
+    return (out, probs) if len(soft) else out
+
+
+def _logit(p: float) -> float:
+    """Logit of a probability in (0, 1) (0.5 -> 0 exactly)."""
+    return 0.0 if p == 0.5 else float(np.log(p / (1.0 - p)))
 
 
 def guided_filter(guide: np.ndarray, src: np.ndarray, *, radius_px: int = 8, eps: float = 1e-3) -> np.ndarray:
@@ -371,6 +409,13 @@ class Predictor:
         small or distant head, or a side view showing little disc, is often found only weakly in the
         whole image and then confidently in the magnified crop; the detections returned still pass
         ``conf``.
+    flip_tta : bool
+        Test-time flip: the (second-pass) image is also segmented mirrored left-right, both runs down
+        to ``zoom_conf``, and each class's best detection is fused with the mirrored run's: mask
+        probabilities averaged over the runs that found the class, box averaged, score averaged (0 for
+        a run that missed it); the fused detections returned pass ``conf``.
+    mask_threshold : float or sequence of float
+        Mask probability threshold (0.5 = logit 0, the reference), one value or one per dataset class.
     """
 
     def __init__(
@@ -392,6 +437,8 @@ class Predictor:
         zoom: bool = False,
         zoom_margin: float = 1.4,
         zoom_conf: float = 0.05,
+        flip_tta: bool = False,
+        mask_threshold: float | Sequence[float] = 0.5,
     ) -> None:
         if merge not in MERGE_MODES:
             raise ValidationError(f"merge: expected one of {', '.join(MERGE_MODES)}, got {merge!r}")
@@ -419,6 +466,14 @@ class Predictor:
         self.zoom = bool(zoom)
         self.zoom_margin = float(zoom_margin)
         self.zoom_conf = float(zoom_conf)
+        self.flip_tta = bool(flip_tta)
+        thr = np.broadcast_to(np.asarray(mask_threshold, dtype=np.float64), (self.num_classes,)).copy() \
+            if np.ndim(mask_threshold) == 0 else np.asarray(mask_threshold, dtype=np.float64)
+        if thr.shape != (self.num_classes,) or not ((thr > 0) & (thr < 1)).all():
+            raise ValidationError(
+                f"mask_threshold: expected one probability in (0, 1) or one per class ({self.num_classes}), "
+                f"got {mask_threshold!r}")
+        self.mask_threshold = tuple(float(t) for t in thr)
 
     def _forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         out = self.model(x)
@@ -444,12 +499,12 @@ class Predictor:
         if color.ndim != 3 or color.shape[2] != 3 or color.dtype != np.uint8:
             raise ValidationError(f"color: expected (H, W, 3) uint8 RGB, got {color.shape} {color.dtype}")
         if not self.zoom:
-            return self._predict_once(color)
+            return self._segment(color)
         first = self._predict_once(color, conf=min(self.zoom_conf, self.conf))
         window = self.zoom_window(first)
         if window is not None:
             crop, origin = crop_square(color, *window)
-            second = _paste(self._predict_once(crop), origin, color.shape[:2])
+            second = _paste(self._segment(crop), origin, color.shape[:2])
             if len(second.scores):
                 return second
         return _above(first, self.conf)
@@ -463,7 +518,18 @@ class Predictor:
         side = max(box[2] - box[0], box[3] - box[1]) * self.zoom_margin
         return ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2), side
 
-    def _predict_once(self, color: np.ndarray, conf: float | None = None) -> SegResult:
+    def _segment(self, color: np.ndarray) -> SegResult:
+        """One pass at ``conf``, fused with the mirrored image's pass when ``flip_tta``."""
+        if not self.flip_tta:
+            return self._predict_once(color)
+        low = min(self.conf, self.zoom_conf)  # a class one run finds weakly still adds its score
+        res, soft = self._predict_once(color, conf=low, soft=True)
+        _, soft_m = self._predict_once(np.ascontiguousarray(color[:, ::-1]), conf=low, soft=True)
+        return _above(_fuse_mirrored(res, soft, soft_m, self.mask_threshold), self.conf)
+
+    def _predict_once(self, color: np.ndarray, conf: float | None = None, *, soft: bool = False):
+        """One pass; with ``soft`` also the best detection's mask probabilities per dataset class,
+        ``{cls: (box (4,), score, row0, col0, (h_box, w_box) float32)}``."""
         h0, w0 = color.shape[:2]
         img, ratio, pad = letterbox(color, (self.imgsz, self.imgsz), auto=self.auto, stride=32)
         x = torch.from_numpy(np.ascontiguousarray(img)).to(self.device).permute(2, 0, 1)[None].float() / 255.0
@@ -475,8 +541,12 @@ class Predictor:
         if len(mapping) != nc:
             raise ModelError(f"classes: the model has {nc} output classes, got a mapping of {len(mapping)}")
         n = det.shape[0]
+        best_soft: dict[int, tuple] = {}
         if n:
             boxes = scale_boxes(det[:, :4].double(), ratio, pad, (h0, w0))
+            det_cls = [mapping[int(c)] for c in det[:, 5].tolist()]
+            thr = np.array([self.mask_threshold[c] if c < self.num_classes else 0.5 for c in det_cls])
+            firsts = sorted({det_cls.index(c) for c in set(det_cls)}) if soft else []
             p = proto[0].float()
             logits = (det[:, 6:].float() @ p.reshape(p.shape[0], -1)).reshape(n, *p.shape[1:])  # [N, h/4, w/4]
             refine = {}
@@ -485,7 +555,11 @@ class Predictor:
                 radius = self.refine_radius_px or max(1, round(cell_px / 2))
                 which = np.array([mapping[int(c)] in self.refine_classes for c in det[:, 5].tolist()])
                 refine = {"guide": color, "refine": which, "radius_px": int(radius), "eps": self.refine_eps}
-            inst_np = masks_in_boxes(logits, boxes, ratio, pad, (h0, w0), **refine)  # [N, H, W] bool
+            inst_np = masks_in_boxes(logits, boxes, ratio, pad, (h0, w0), thresholds=thr, soft=firsts, **refine)
+            if soft:
+                inst_np, probs = inst_np  # [N, H, W] bool, {k: (r0, c0, prob)}
+                b = boxes.cpu().numpy().astype(np.float64)
+                best_soft = {det_cls[k]: (b[k], float(det[k, 4]), *probs[k]) for k in probs}
             keep = inst_np.reshape(n, -1).any(1)
             inst_np = inst_np[keep]
             keep_t = torch.from_numpy(keep).to(det.device)
@@ -498,7 +572,57 @@ class Predictor:
             scores_np = np.zeros(0)
             cls_np = np.zeros(0, dtype=np.int64)
             inst_np = np.zeros((0, h0, w0), dtype=bool)
-        return _result(inst_np, boxes_np, scores_np, cls_np, self.num_classes, self.merge)
+        res = _result(inst_np, boxes_np, scores_np, cls_np, self.num_classes, self.merge)
+        return (res, best_soft) if soft else res
+
+
+def _fuse_mirrored(res: SegResult, soft: dict, soft_m: dict, thresholds: Sequence[float]) -> SegResult:
+    """Flip test-time augmentation: fuse each class's best detection with the mirrored run's.
+
+    ``res`` / ``soft`` come from the image, ``soft_m`` from the image mirrored left-right
+    (``soft``: see :meth:`Predictor._predict_once`). Per class found by either run, the fused detection
+    has the mean mask probability of the runs that found it (mirrored back), thresholded at the class's
+    ``thresholds``, the mean box of those runs and the mean score of both runs (0 for a miss); it
+    replaces the class's best detection, the other detections of ``res`` are kept. A fused detection
+    whose mask is empty is dropped.
+    """
+    h0, w0 = res.masks.shape[1:]
+    inst, boxes, scores, classes = [], [], [], []
+    for cls in sorted(set(soft) | set(soft_m)):
+        acc = np.zeros((h0, w0), np.float32)
+        runs, bxs, sc = 0, [], 0.0
+        for entry, mirrored in ((soft.get(cls), False), (soft_m.get(cls), True)):
+            if entry is None:
+                continue
+            box, score, r0, c0, prob = entry
+            h, w = prob.shape
+            if mirrored:
+                prob, c0 = prob[:, ::-1], w0 - c0 - w
+                box = np.array([w0 - box[2], box[1], w0 - box[0], box[3]])
+            acc[r0:r0 + h, c0:c0 + w] += prob
+            runs += 1
+            bxs.append(box)
+            sc += score
+        score = sc / 2.0
+        mask = acc > thresholds[cls] * runs if cls < len(thresholds) else acc > 0.5 * runs
+        if mask.any():
+            inst.append(mask)
+            boxes.append(np.mean(bxs, axis=0))
+            scores.append(score)
+            classes.append(cls)
+    for k in range(len(res.scores)):  # the other detections of the unmirrored run
+        c = int(res.classes[k])
+        if k != int(np.flatnonzero(res.classes == c)[0]):
+            inst.append(res.instance_masks[k])
+            boxes.append(res.boxes[k])
+            scores.append(res.scores[k])
+            classes.append(c)
+    if not scores:
+        return _result(np.zeros((0, h0, w0), bool), np.zeros((0, 4)), np.zeros(0), np.zeros(0, np.int64),
+                       res.masks.shape[0], res.merge)
+    order = np.argsort(-np.asarray(scores), kind="stable")
+    return _result(np.stack(inst)[order], np.asarray(boxes, np.float64)[order], np.asarray(scores)[order],
+                   np.asarray(classes, np.int64)[order], res.masks.shape[0], res.merge)
 
 
 def _result(inst: np.ndarray, boxes: np.ndarray, scores: np.ndarray, classes: np.ndarray, num_classes: int,
@@ -588,6 +712,8 @@ def load_predictor(
     refine_classes: Sequence[int] = (),
     zoom: bool | None = None,
     zoom_conf: float = 0.05,
+    flip_tta: bool = DEFAULT_FLIP_TTA,
+    mask_threshold: float | Sequence[float] = DEFAULT_MASK_THRESHOLD,
 ) -> Predictor:
     """Load trained weights into a :class:`Predictor`.
 
@@ -610,6 +736,11 @@ def load_predictor(
         zoom crops (``zoom > 0`` in their training config).
     zoom_conf : float
         First-pass threshold that places the zoom crop (see :class:`Predictor`).
+    flip_tta : bool
+        Test-time flip (see :class:`Predictor`); default :data:`DEFAULT_FLIP_TTA`.
+    mask_threshold : float or sequence of float
+        Mask probability threshold, one or one per class (see :class:`Predictor`); default
+        :data:`DEFAULT_MASK_THRESHOLD`.
 
     Returns
     -------
@@ -648,6 +779,8 @@ def load_predictor(
         refine_classes=refine_classes,
         zoom=zoom,
         zoom_conf=zoom_conf,
+        flip_tta=flip_tta,
+        mask_threshold=mask_threshold,
     )
 
 
@@ -672,6 +805,8 @@ def segment_samples(
     merge: str = "best",
     predictor: Predictor | None = None,
     zoom: bool | None = None,
+    flip_tta: bool = DEFAULT_FLIP_TTA,
+    mask_threshold: float | Sequence[float] = DEFAULT_MASK_THRESHOLD,
 ) -> Path:
     """Segment every capture of a manifest and write YOLO-seg predictions (``sunkit segment``).
 
@@ -702,6 +837,8 @@ def segment_samples(
         Use this predictor instead of loading ``weights`` (``weights`` is then only recorded).
     zoom : bool, optional
         Two-pass prediction (:class:`Predictor`); default as the weights were trained.
+    flip_tta, mask_threshold
+        Test-time flip and mask probability thresholds (:class:`Predictor`).
 
     Returns
     -------
@@ -728,7 +865,8 @@ def segment_samples(
     weights_used = None if weights is None else Path(weights)  # recorded in the provenance
     if predictor is None:
         weights_used = Path(DEFAULT_WEIGHTS if weights is None else weights)
-        predictor = load_predictor(weights_used, device=device, imgsz=imgsz, conf=conf, merge=merge, zoom=zoom)
+        predictor = load_predictor(weights_used, device=device, imgsz=imgsz, conf=conf, merge=merge, zoom=zoom,
+                                   flip_tta=flip_tta, mask_threshold=mask_threshold)
     out.mkdir(parents=True, exist_ok=True)
     names = _label_names(df)
     labels_col: list[str] = []
@@ -766,6 +904,10 @@ def segment_samples(
                 "iou": predictor.iou,
                 "imgsz": predictor.imgsz,
                 "merge": predictor.merge,
+                "zoom": predictor.zoom,
+                "zoom_conf": predictor.zoom_conf,
+                "flip_tta": predictor.flip_tta,
+                "mask_threshold": list(predictor.mask_threshold),
                 "device": str(predictor.device),
             },
             weights=weights_used,

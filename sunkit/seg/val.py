@@ -292,7 +292,8 @@ def validate_predictor(
     split: str | None = None,
     max_images: int | None = None,
     progress: bool = False,
-) -> dict[str, float]:
+    by: str | None = None,
+) -> dict[str, float] | tuple[dict[str, float], dict[str, dict[str, float]]]:
     """Box and mask metrics of a :class:`sunkit.seg.predict.Predictor`'s output at the original resolution.
 
     The statistics and matching are those of :func:`validate` (MODEL_SPEC §7), but the predictions
@@ -313,22 +314,32 @@ def validate_predictor(
         Use only the first ``max_images`` rows (manifest order).
     progress : bool
         Show a progress bar.
+    by : str, optional
+        A manifest column (e.g. ``"view"``): the metrics are also computed per value of it, in the
+        same pass.
 
     Returns
     -------
     dict of float
         The keys of :func:`validate`.
+    (dict of float, dict of str to dict of float)
+        With ``by``: the metrics of every row, and those of each value of the column.
 
     Raises
     ------
     ValidationError
-        No labelled rows in the split, or an image whose size disagrees with its intrinsics.
+        No labelled rows in the split, or an image whose size disagrees with its intrinsics, or ``by``
+        is not a manifest column.
     """
     from tqdm.auto import tqdm
 
     df = _labelled_rows(samples_csv, split, max_images)
+    if by is not None and by not in df.columns:
+        raise ValidationError(f"{samples_csv}: no column {by!r} to group the metrics by")
     ids = sorted(set(predictor.classes if predictor.classes is not None else range(predictor.num_classes)))
-    acc = MetricAccumulator(names={c: CLASS_NAMES[c] if c < len(CLASS_NAMES) else str(c) for c in ids})
+    names = {c: CLASS_NAMES[c] if c < len(CLASS_NAMES) else str(c) for c in ids}
+    acc = MetricAccumulator(names=names)
+    groups: dict[str, MetricAccumulator] = {}
     for row in tqdm(list(df.itertuples(index=False)), desc="val (predictor)", disable=not progress):
         image = read_color(row.color)
         h0, w0 = image.shape[:2]
@@ -336,8 +347,14 @@ def validate_predictor(
             raise ValidationError(f"{row.color}: image is {w0}x{h0} but its intrinsics disagree")
         res = predictor.predict(image)
         gb, gc, gm = _targets_full(read_labels(row.labels), (h0, w0), set(ids))
-        acc.update(
-            pred_boxes=res.boxes, pred_conf=res.scores, pred_cls=res.classes, pred_masks=res.instance_masks,
-            gt_boxes=gb, gt_cls=gc, gt_masks=gm,
-        )
-    return acc.compute()
+        sinks = [acc]
+        if by is not None:
+            sinks.append(groups.setdefault(str(getattr(row, by)), MetricAccumulator(names=names)))
+        for a in sinks:
+            a.update(
+                pred_boxes=res.boxes, pred_conf=res.scores, pred_cls=res.classes, pred_masks=res.instance_masks,
+                gt_boxes=gb, gt_cls=gc, gt_masks=gm,
+            )
+    if by is None:
+        return acc.compute()
+    return acc.compute(), {k: groups[k].compute() for k in sorted(groups)}
