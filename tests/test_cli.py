@@ -46,3 +46,24 @@ def test_cli_synth_workers_give_the_same_bytes(tmp_path):
         assert res.exit_code == 0, res.output
     one, two = digest(tmp_path / "one"), digest(tmp_path / "two")
     assert len(one) > 8 and one == two
+
+
+def test_cli_segment_records_flip_and_mask_thresholds(tmp_path):
+    import json
+
+    from sunkit.seg.predict import DEFAULT_FLIP_TTA, DEFAULT_MASK_THRESHOLD
+    from sunkit.synth import generate_dataset
+
+    data = generate_dataset(tmp_path / "d", n_plants=1, seed=3, camera="d435", progress=False).parent
+    params = {}
+    for name, extra in (("default", []), ("custom", ["--no-flip-tta", "--mask-threshold", "0.4",
+                                                     "--mask-threshold", "0.7"])):
+        res = runner.invoke(app, ["segment", str(data / "samples.csv"), "--out", str(tmp_path / name), "-q", *extra])
+        assert res.exit_code == 0, res.output
+        params[name] = json.loads((tmp_path / name / "provenance.json").read_text())["parameters"]
+    assert params["default"]["flip_tta"] is DEFAULT_FLIP_TTA
+    assert params["default"]["mask_threshold"] == list(DEFAULT_MASK_THRESHOLD)
+    assert params["custom"]["flip_tta"] is False and params["custom"]["mask_threshold"] == [0.4, 0.7]
+    bad = runner.invoke(app, ["segment", str(data / "samples.csv"), "--out", str(tmp_path / "bad"), "-q",
+                              "--mask-threshold", "1.5"])
+    assert bad.exit_code == 2 and "mask_threshold" in bad.output
