@@ -137,7 +137,8 @@ def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None =
         lines[-1:-1] = [
             f"This run fine-tuned the weights in `{cfg['init_weights']}` as they were when it started"
             + (f" (sha256 `{init_sha}`)" if init_sha else "")
-            + ": the stage-1 run of `sunkit/weights/mbla-yolo.stage1.train.yaml`; `make weights` runs both stages.",
+            + ": the export of the previous stage of the recipe (`sunkit/weights/mbla-yolo*.train.yaml`; "
+            "`make weights` runs the stages in order).",
         ]
     vm = meta.get("metrics") or {}
     if vm:
@@ -172,7 +173,9 @@ def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None =
         lines += ["| all | " + " | ".join(_fmt(v, 3) for v in vals) + " |", ""]
         segp = summary.get("segmentation_predictor")
         if segp:
-            lines += [f"### Segmentation by the deployed predictor (zoom {summary.get('zoom')}; conf 0.001, IoU 0.7, "
+            lines += [f"### Segmentation by the deployed predictor (zoom {summary.get('zoom')}, zoom_conf "
+                      f"{summary.get('zoom_conf')}, flip {summary.get('flip_tta')}, mask thresholds "
+                      f"{summary.get('mask_threshold')}; conf 0.001, IoU 0.7, "
                       "max 30 detections; masks at the original image resolution); the issue-6 mask targets are "
                       "read here", "",
                       "| class | box P | box R | box mAP50 | box mAP50-95 | mask P | mask R | mask mAP50 | mask mAP50-95 |",

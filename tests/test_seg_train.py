@@ -146,3 +146,20 @@ def test_train_init_weights_of_another_variant_raises(samples, tmp_path):
     train(_cfg(samples, tmp_path / "a"))
     with pytest.raises(ModelError, match="init weights are mbla-yolo"):
         train(_cfg(samples, tmp_path / "b", variant="yolo11n-seg", init_weights=str(tmp_path / "a" / "last.pt")))
+
+
+def test_shipped_recipes_are_valid_and_chain_their_stages():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "sunkit" / "weights"
+    stage1 = TrainConfig.from_yaml(root / "mbla-yolo.stage1.train.yaml")
+    stage2 = TrainConfig.from_yaml(root / "mbla-yolo.train.yaml")
+    stage3 = TrainConfig.from_yaml(root / "mbla-yolo.stage3.train.yaml")
+    assert stage1.init_weights is None
+    # each stage starts from the previous stage's export, as `make weights` writes them
+    assert stage2.init_weights == "runs/train_mbla/mbla-yolo-stage1.pt"
+    assert stage3.init_weights == "runs/train_zoom/mbla-yolo-stage2.pt"
+    make = (root.parents[1] / "Makefile").read_text()
+    assert "export_weights('runs/train_zoom/last.pt', 'runs/train_zoom/mbla-yolo-stage2.pt')" in make
+    assert f"export_weights('{stage3.out}/last.pt', 'sunkit/weights/mbla-yolo.pt')" in make
+    assert stage2.zoom > 0 and stage3.zoom > 0 and stage3.time_budget_min is None

@@ -69,9 +69,9 @@ DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "mbla-yolo.p
 MERGE_MODES = ("best", "union")
 #: Deployed test-time flip (:func:`load_predictor`, ``sunkit segment``, ``sunkit measure --masks model``).
 #: Chosen, with :data:`DEFAULT_MASK_THRESHOLD`, on held-out scenes (the ``train`` card's val split and
-#: 120 plants of another seed, never the ``benchmark`` card): with the shipped weights the end-to-end
-#: thickness MAPE fell from 30.2 % to 21.1 % and the diameter MAPE from 1.30 % to 1.17 %
-#: (``benchmarks/measure_results.md``, "Test-time flip and mask thresholds").
+#: 120 plants of another seed, never the ``benchmark`` card): the end-to-end thickness MAPE fell from
+#: 30.2 % to 21.1 % with the stage-2 weights and from 21.9 % to 16.8 % with the shipped stage-3 ones
+#: (``benchmarks/seg_tuning.md``).
 DEFAULT_FLIP_TTA = True
 #: Deployed mask probability thresholds per dataset class (disc_surface, disc_edge): the edge's is
 #: raised above the reference 0.5 because the rim thickness is the extent of the edge mask, and a

@@ -1,11 +1,12 @@
-# Stage 2 (the shipped weights sunkit/weights/mbla-yolo.pt; TrainConfig fields, sunkit.seg.train):
+# Stage 2 (the shipped weights of sessions 2-3; since session 4 the start of stage 3,
+# sunkit/weights/mbla-yolo.stage3.train.yaml; TrainConfig fields, sunkit.seg.train):
 # fine-tune the stage-1 weights for the two-pass ("zoom") predictor. 60 % of the training images are
 # square crops around the head (side 1.05-1.9 x the head box, centre shifted up to 10 %), the rest
 # whole images as in stage 1, so the one model serves both passes: find the head in the whole image,
 # then segment the crop, where a 10 mm rim is several prototype cells high instead of under one.
-# `make weights` runs stage 1, then this, then exports the last epoch:
+# `make weights` runs stage 1, then this, exports the last epoch, then runs stage 3:
 #   python -m sunkit.seg.train --config sunkit/weights/mbla-yolo.train.yaml
-#   python -c "from sunkit.seg.train import export_weights; export_weights('runs/train_zoom/last.pt', 'sunkit/weights/mbla-yolo.pt')"
+#   python -c "from sunkit.seg.train import export_weights; export_weights('runs/train_zoom/last.pt', 'runs/train_zoom/mbla-yolo-stage2.pt')"
 # (last.pt, not best.pt: the trainer's per-epoch validation scores whole images, i.e. the first pass
 # only.)  The shipped run was started with time_budget_min: 80, which resolved to 159 epochs (first
 # epoch 30 s, 2 torch threads); the count is fixed here.  It started from sunkit/weights/mbla-yolo.pt
