@@ -22,6 +22,12 @@ first pass places the crop from detections down to ``zoom_conf`` (0.05): a small
 often found only weakly in the whole image and confidently in the crop. When the crop yields
 nothing, the first pass's detections above ``conf`` are returned.
 
+Test-time flip (``flip_tta``) and mask thresholds (``mask_threshold``): the (second-pass) image is
+also segmented mirrored left-right and each class's best detection is fused with its mirror image
+(mask probabilities averaged, then thresholded per class). The deployed defaults,
+:data:`DEFAULT_FLIP_TTA` and :data:`DEFAULT_MASK_THRESHOLD` (edge at 0.6), were chosen on held-out
+scenes (``benchmarks/seg_tuning.md``).
+
 Class masks: :attr:`SegResult.masks` holds one mask per class. With ``merge="best"`` (default) it is
 the mask of the class's highest-confidence detection: the model is trained with all fragments of a
 class in a capture as ONE instance, so a second detection of the same class is a duplicate or a false
