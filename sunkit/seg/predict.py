@@ -473,8 +473,9 @@ class Predictor:
         self.zoom_margin = float(zoom_margin)
         self.zoom_conf = float(zoom_conf)
         self.flip_tta = bool(flip_tta)
-        thr = np.broadcast_to(np.asarray(mask_threshold, dtype=np.float64), (self.num_classes,)).copy() \
-            if np.ndim(mask_threshold) == 0 else np.asarray(mask_threshold, dtype=np.float64)
+        thr = np.asarray(mask_threshold, dtype=np.float64)
+        if thr.ndim == 0:
+            thr = np.full(self.num_classes, thr)
         if thr.shape != (self.num_classes,) or not ((thr > 0) & (thr < 1)).all():
             raise ValidationError(
                 f"mask_threshold: expected one probability in (0, 1) or one per class ({self.num_classes}), "
@@ -531,11 +532,12 @@ class Predictor:
         low = min(self.conf, self.zoom_conf)  # a class one run finds weakly still adds its score
         res, soft = self._predict_once(color, conf=low, soft=True)
         _, soft_m = self._predict_once(np.ascontiguousarray(color[:, ::-1]), conf=low, soft=True)
-        return _above(_fuse_mirrored(res, soft, soft_m, self.mask_threshold), self.conf)
+        return _above(_fuse_mirrored(res, soft, soft_m), self.conf)
 
     def _predict_once(self, color: np.ndarray, conf: float | None = None, *, soft: bool = False):
         """One pass; with ``soft`` also the best detection's mask probabilities per dataset class,
-        ``{cls: (box (4,), score, row0, col0, (h_box, w_box) float32)}``."""
+        ``{cls: (box (4,), score, row0, col0, (h_box, w_box) float32, threshold)}`` (only detections
+        whose mask is not empty, so each is its class's first detection in the result)."""
         h0, w0 = color.shape[:2]
         img, ratio, pad = letterbox(color, (self.imgsz, self.imgsz), auto=self.auto, stride=32)
         x = torch.from_numpy(np.ascontiguousarray(img)).to(self.device).permute(2, 0, 1)[None].float() / 255.0
@@ -564,9 +566,10 @@ class Predictor:
             inst_np = masks_in_boxes(logits, boxes, ratio, pad, (h0, w0), thresholds=thr, soft=firsts, **refine)
             if soft:
                 inst_np, probs = inst_np  # [N, H, W] bool, {k: (r0, c0, prob)}
-                b = boxes.cpu().numpy().astype(np.float64)
-                best_soft = {det_cls[k]: (b[k], float(det[k, 4]), *probs[k]) for k in probs}
             keep = inst_np.reshape(n, -1).any(1)
+            if soft:
+                b = boxes.cpu().numpy().astype(np.float64)
+                best_soft = {det_cls[k]: (b[k], float(det[k, 4]), *probs[k], float(thr[k])) for k in probs if keep[k]}
             inst_np = inst_np[keep]
             keep_t = torch.from_numpy(keep).to(det.device)
             boxes_np = boxes[keep_t].cpu().numpy().astype(np.float64)
@@ -582,13 +585,13 @@ class Predictor:
         return (res, best_soft) if soft else res
 
 
-def _fuse_mirrored(res: SegResult, soft: dict, soft_m: dict, thresholds: Sequence[float]) -> SegResult:
+def _fuse_mirrored(res: SegResult, soft: dict, soft_m: dict) -> SegResult:
     """Flip test-time augmentation: fuse each class's best detection with the mirrored run's.
 
     ``res`` / ``soft`` come from the image, ``soft_m`` from the image mirrored left-right
     (``soft``: see :meth:`Predictor._predict_once`). Per class found by either run, the fused detection
     has the mean mask probability of the runs that found it (mirrored back), thresholded at the class's
-    ``thresholds``, the mean box of those runs and the mean score of both runs (0 for a miss); it
+    mask threshold, the mean box of those runs and the mean score of both runs (0 for a miss); it
     replaces the class's best detection, the other detections of ``res`` are kept. A fused detection
     whose mask is empty is dropped.
     """
@@ -600,7 +603,7 @@ def _fuse_mirrored(res: SegResult, soft: dict, soft_m: dict, thresholds: Sequenc
         for entry, mirrored in ((soft.get(cls), False), (soft_m.get(cls), True)):
             if entry is None:
                 continue
-            box, score, r0, c0, prob = entry
+            box, score, r0, c0, prob, thr = entry
             h, w = prob.shape
             if mirrored:
                 prob, c0 = prob[:, ::-1], w0 - c0 - w
@@ -610,7 +613,7 @@ def _fuse_mirrored(res: SegResult, soft: dict, soft_m: dict, thresholds: Sequenc
             bxs.append(box)
             sc += score
         score = sc / 2.0
-        mask = acc > thresholds[cls] * runs if cls < len(thresholds) else acc > 0.5 * runs
+        mask = acc > thr * runs
         if mask.any():
             inst.append(mask)
             boxes.append(np.mean(bxs, axis=0))
@@ -618,7 +621,7 @@ def _fuse_mirrored(res: SegResult, soft: dict, soft_m: dict, thresholds: Sequenc
             classes.append(cls)
     for k in range(len(res.scores)):  # the other detections of the unmirrored run
         c = int(res.classes[k])
-        if k != int(np.flatnonzero(res.classes == c)[0]):
+        if c not in soft or k != int(np.flatnonzero(res.classes == c)[0]):
             inst.append(res.instance_masks[k])
             boxes.append(res.boxes[k])
             scores.append(res.scores[k])
