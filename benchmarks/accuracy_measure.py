@@ -147,7 +147,9 @@ ABLATION = [
     ("+ cone band model (taper)", dict(axis="band", axis_refine_iters=0, side_diameter_method="radius")),
     ("+ axis corrected until the outline curves are planar", dict(axis="band", side_diameter_method="radius")),
     ("+ disc-surface normal as axis when visible (auto)", dict(side_diameter_method="radius")),
-    ("+ side diameter from the silhouette angle (defaults)", dict()),
+    ("+ side diameter from the silhouette angle", dict(band_radius_refit_ratio=1.5, min_curve_points=0)),
+    ("+ silhouette-radius refit from 1.2x, kept when its outline is more planar", dict(min_curve_points=0)),
+    ("+ thickness withheld when a boundary curve is hidden (defaults)", dict()),
 ]
 
 

@@ -265,13 +265,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fuse", default="mean")
     ap.add_argument("--save", type=Path, default=None, help="write the per-plant table here")
     ap.add_argument("--dump", type=int, default=None, help="pickle the scenes of this plant index (debugging)")
+    ap.add_argument("--config", default=None, help="JSON dict of MeasureConfig overrides")
     args = ap.parse_args(argv)
+    import json
+
     import pandas as pd
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from accuracy_measure import DIAMETER_EDGES, THICKNESS_EDGES, interval_table
 
-    from sunkit.measure import fuse_plant, measure_view
+    from sunkit.measure import MeasureConfig, fuse_plant, measure_view
+
+    config = MeasureConfig(**json.loads(args.config)) if args.config else None
 
     rng = np.random.default_rng(args.seed)
     rows = []
@@ -283,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
 
             with open(f"independent_scene_{i}.pkl", "wb") as fh:
                 pickle.dump([(s.capture, s.masks, s.view, s.diameter_mm, s.thickness_mm) for s in scenes], fh)
-        views = [measure_view(s.capture, s.masks, view=s.view) for s in scenes]
+        views = [measure_view(s.capture, s.masks, view=s.view, config=config) for s in scenes]
         pm = fuse_plant(views, fuse=args.fuse, plant_id=pid)
         rows.append(dict(pm.to_dict(), diameter_mm_true=scenes[0].diameter_mm, thickness_mm_true=scenes[0].thickness_mm,
                          camera=scenes[0].camera, failed=";".join(v.error for v in views if not v.ok)))

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from test_measure_helpers import intrinsics, render_head, rotation
 
+import sunkit.measure.view as view_module
 from sunkit.errors import ValidationError
 from sunkit.io import Capture
 from sunkit.measure import (
@@ -339,3 +340,35 @@ def test_drop_stray_fragments_in_a_window_matches_the_whole_image():
     assert n_win == n_full == 1
     assert np.array_equal(win, full[:, y0:y1, x0:x1])
     assert len(win_polys) == len(full_polys) == len(polys) - 1
+
+
+def test_measure_thickness_reports_points_on_both_boundary_planes(monkeypatch):
+    cap, masks = _side()
+    vm = measure_view(cap, masks, view="side")
+    assert vm.status == "ok" and "thickness_withheld_boundary_hidden" not in vm.flags
+    # a clean band: both boundary curves are fully visible, each plane carries many outline points
+    seen = []
+    orig = view_module.measure_thickness
+
+    def spy(*a, **k):
+        res = orig(*a, **k)
+        seen.append(res)
+        return res
+
+    monkeypatch.setattr(view_module, "measure_thickness", spy)
+    measure_view(cap, masks, view="side")
+    monkeypatch.undo()
+    assert seen and seen[-1].method == "planes"
+    assert min(seen[-1].n_upper, seen[-1].n_lower) >= 20
+    # asking for more curve points than the outline has withholds the thickness, keeps the width
+    need = max(seen[-1].n_upper, seen[-1].n_lower) + 1
+    vm2 = measure_view(cap, masks, view="side", config=MeasureConfig(min_curve_points=need))
+    assert vm2.status == "ok"
+    assert math.isnan(vm2.thickness_mm)
+    assert "thickness_withheld_boundary_hidden" in vm2.flags
+    assert vm2.diameter_mm == pytest.approx(vm.diameter_mm)
+
+
+def test_measure_config_rejects_negative_min_curve_points():
+    with pytest.raises(ValidationError, match="min_curve_points"):
+        MeasureConfig(min_curve_points=-1)

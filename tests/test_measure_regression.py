@@ -43,3 +43,17 @@ def test_regression_front_diameter_mape_within_1_percent(results):
 def test_regression_thickness_mape_within_5_percent(results):
     err = [abs(pm.thickness_mm - t) / t for pm, _, t in results]
     assert 100 * np.mean(err) <= 5.0
+
+
+def test_regression_flat_band_fit_is_replaced_by_the_silhouette_radius():
+    # independent scenes seed 2, plant 31: a thin (11 mm) rim seen by the time-of-flight camera,
+    # whose band fits far too flat (radius 171 mm for 126). The silhouette-radius refit has the
+    # more planar outline and is kept; with the fitted radius the thickness came out at 41 mm.
+    rng = np.random.default_rng(2)
+    for i in range(32):
+        scenes = make_pair(rng, f"q{i:04d}")
+    side = next(s for s in scenes if s.view == "side")
+    vm = measure_view(side.capture, side.masks, view="side")
+    assert vm.status == "ok", vm.error
+    assert "band_radius_from_silhouette" in vm.flags
+    assert abs(vm.thickness_mm / side.thickness_mm - 1) < 0.2

@@ -64,6 +64,11 @@ class MeasureConfig:
         Band depth points needed to find the head axis from the band alone (no disc surface
         visible); with fewer the thickness is withheld (NaN, flag
         ``thickness_withheld_few_band_points``) and only the side diameter is reported.
+    min_curve_points : int
+        ``planes`` thickness: outline points needed on each of the band's two boundary planes.
+        With fewer, one boundary (the disc margin or the back edge) is hidden, by petals or bracts
+        along the whole visible band, and the thickness is withheld (NaN, flag
+        ``thickness_withheld_boundary_hidden``); the side diameter is still reported.
     band_model : {"cone", "cylinder"}
         Surface of the rim band (cone = cylinder with a linear taper along the axis).
     thickness_method : {"planes", "sectors", "curves", "extent"}
@@ -117,8 +122,9 @@ class MeasureConfig:
         (``band_axis_inconsistent``): a wrong axis spoils both.
     band_radius_refit_ratio : float
         With the disc-normal axis, a band whose fitted diameter exceeds this multiple of its
-        silhouette width (a short band fitted far too flat) is refitted with the silhouette radius
-        (``band_radius_from_silhouette``).
+        silhouette width (a short band fitted too flat) is refitted with the silhouette radius; the
+        refit is kept (``band_radius_from_silhouette``) when its outline curves are the more planar
+        of the two (petals hiding the flanks narrow the silhouette too).
     """
 
     boundary: str = "contour"
@@ -135,6 +141,7 @@ class MeasureConfig:
     axis: str = "auto"
     min_disc_points_axis: int = 400
     min_band_points_axis: int = 200
+    min_curve_points: int = 5
     band_model: str = "cone"
     thickness_method: str = "planes"
     axis_refine_iters: int = 2
@@ -152,7 +159,7 @@ class MeasureConfig:
     thickness_range_mm: tuple[float, float] = (3.0, 100.0)
     max_thickness_ratio: float = 0.6
     band_radius_consistency: tuple[float, float] = (0.6, 1.6)
-    band_radius_refit_ratio: float = 1.5
+    band_radius_refit_ratio: float = 1.2
 
     def __post_init__(self) -> None:
         for name, allowed in _CHOICES.items():
@@ -169,6 +176,8 @@ class MeasureConfig:
             raise ValidationError(f"MeasureConfig.stray_margin: expected >= 0, got {self.stray_margin}")
         if self.axis_search_points < 0:
             raise ValidationError(f"MeasureConfig.axis_search_points: expected >= 0, got {self.axis_search_points}")
+        if self.min_curve_points < 0:
+            raise ValidationError(f"MeasureConfig.min_curve_points: expected >= 0, got {self.min_curve_points}")
         if self.sector_deg <= 0 or self.erode_px < 0 or self.min_points < 3:
             raise ValidationError("MeasureConfig: sector_deg must be > 0, erode_px >= 0, min_points >= 3")
 

@@ -64,7 +64,10 @@ class ThicknessResult:
     n_sectors : int
         Sectors with both boundary curves measured.
     method : str
-        ``sectors`` or ``extent``.
+        ``planes``, ``sectors``, ``curves`` or ``extent``.
+    n_upper, n_lower : int
+        ``planes`` only: outline points on the front (disc-margin) and the back boundary plane;
+        -1 for the other methods. Few points on one plane mean that boundary is hidden.
     """
 
     thickness_mm: float
@@ -72,6 +75,8 @@ class ThicknessResult:
     sector_median_mm: float
     n_sectors: int
     method: str
+    n_upper: int = -1
+    n_lower: int = -1
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -100,7 +105,7 @@ class ViewMeasurement:
         ``;``-joined quality flags (``too_few_points``, ``low_depth_fill``, ``mask_touches_border``,
         ``implausible_diameter``, ``implausible_thickness``, ``no_edge_visible``,
         ``axis_from_band``, ``band_axis_inconsistent``, ``band_radius_from_silhouette``,
-        ``thickness_withheld_few_band_points``); empty when none.
+        ``thickness_withheld_few_band_points``, ``thickness_withheld_boundary_hidden``); empty when none.
     tilt_camera_deg : float
         Angle between the head axis (disc normal) and the camera's optical axis.
     tilt_horizontal_deg : float

@@ -366,7 +366,7 @@ def measure_thickness(
         # the planes are envelopes of the outline: never wider than the outline itself
         span = float(up.max() - lo.min()) if len(cs) else float("nan")
         value = float(min(pl.thickness_mm, span + 2 * curve_tol_mm)) if np.isfinite(span) else pl.thickness_mm
-        return ThicknessResult(value, extent, med, len(cs), "planes")
+        return ThicknessResult(value, extent, med, len(cs), "planes", pl.n_upper, pl.n_lower)
     cs, up, lo = sector_thicknesses(t, theta, sector_deg=sector_deg, theta_max=theta_max, curve_tol_mm=curve_tol_mm)
     if method == "extent":
         med = float(np.median(up - lo)) if len(cs) else float("nan")

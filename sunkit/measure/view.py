@@ -472,27 +472,32 @@ def _measure_side(run: _Run) -> dict:
     if band is None or cfg.thickness_method == "extent":
         t = pts @ axis
         thick = float(np.percentile(t, 99) - np.percentile(t, 1))
-        n_sec = 0
+        n_sec, curve_pts = 0, (-1, -1)
     else:
         res = measure_thickness(
             bnd, band, method=cfg.thickness_method, sector_deg=cfg.sector_deg, limb_margin_deg=cfg.limb_margin_deg,
             quantile=cfg.thickness_quantile, curve_tol_mm=tol, band_points=pts,
         )
-        thick, n_sec = res.thickness_mm, res.n_sectors
+        thick, n_sec, curve_pts = res.thickness_mm, res.n_sectors, (res.n_upper, res.n_lower)
     diameter = _side_diameter(run, pts, bnd, band, axis)
     if (source == "disc" and band is not None and rays is not None and cfg.thickness_method != "extent"
             and np.isfinite(diameter) and diameter > 0):
         if 2.0 * band.radius_mm / diameter > cfg.band_radius_refit_ratio:
             # a short or noisy band can fit far too flat (too large a radius), which skews where the
-            # outline rays meet it; the silhouette width (independent of the fit) gives the radius
-            run.flag("band_radius_from_silhouette")
-            band = fit_cylinder(pts, axis=band.axis, radius_mm=0.5 * diameter)
-            bnd = _band_outline(band, rays, pts, tol)
-            thick = measure_thickness(
-                bnd, band, method=cfg.thickness_method, sector_deg=cfg.sector_deg,
-                limb_margin_deg=cfg.limb_margin_deg, quantile=cfg.thickness_quantile, curve_tol_mm=tol,
-                band_points=pts,
-            ).thickness_mm
+            # outline rays meet it; the silhouette width (independent of the fit) gives another
+            # radius. Petals hiding the flanks narrow the silhouette too, so neither radius is
+            # trusted blindly: the one whose outline curves are the more planar is kept.
+            alt = fit_cylinder(pts, axis=band.axis, radius_mm=0.5 * diameter)
+            alt_bnd = _band_outline(alt, rays, pts, tol)
+            if _outline_score(alt, rays, pts, cfg, tol, alt_bnd) > _outline_score(band, rays, pts, cfg, tol, bnd):
+                run.flag("band_radius_from_silhouette")
+                band, bnd = alt, alt_bnd
+                res = measure_thickness(
+                    bnd, band, method=cfg.thickness_method, sector_deg=cfg.sector_deg,
+                    limb_margin_deg=cfg.limb_margin_deg, quantile=cfg.thickness_quantile, curve_tol_mm=tol,
+                    band_points=pts,
+                )
+                thick, curve_pts = res.thickness_mm, (res.n_upper, res.n_lower)
     if source == "band" and band is not None and np.isfinite(diameter) and diameter > 0:
         # two independent radii (curvature of the band, silhouette angle) agree only when the
         # axis found from the band alone is right
@@ -506,6 +511,10 @@ def _measure_side(run: _Run) -> dict:
             )
     if withhold:
         run.flag("thickness_withheld_few_band_points")
+        thick = float("nan")
+    elif -1 < min(curve_pts) < cfg.min_curve_points:
+        # one boundary curve is hidden along the whole visible band: its plane is a guess
+        run.flag("thickness_withheld_boundary_hidden")
         thick = float("nan")
     cam, hor = disc_tilt(axis)
     _plausibility(run, diameter, thick)
@@ -614,6 +623,8 @@ def _side_diameter(run: _Run, pts, bnd, band, axis) -> float:
     if band is None or method == "extent":
         return hull_diameter(plane_coordinates(pts, axis))
     if method == "radius":
+        if len(bnd) == 0:
+            raise MeasurementError("side diameter from the band radius: no band outline point lies on the band")
         t = band.axial(bnd)
         return float(2.0 * band.radius_at(np.percentile(t, 95)))
     if method == "silhouette":
