@@ -1,11 +1,12 @@
-# Stage 3 (the shipped weights sunkit/weights/mbla-yolo.pt; TrainConfig fields, sunkit.seg.train):
+# Stage 3 (the shipped weights of session 4; since session 5 the start of stage 5,
+# sunkit/weights/mbla-yolo.stage5.train.yaml; TrainConfig fields, sunkit.seg.train):
 # a second zoom fine-tune of the stage-2 weights, at a lower peak learning rate (7e-4 instead of
 # 1e-3) with more crops (70 % of the images instead of 60 %), another seed, and one torch thread
 # (the other core was left to evaluation while it ran). `make weights` runs stage 1, stage 2, then
-# this, and exports the last epoch:
+# this, exports the last epoch, then runs stage 5:
 #   python -m sunkit.seg.train --config sunkit/weights/mbla-yolo.stage3.train.yaml
-#   python -c "from sunkit.seg.train import export_weights; export_weights('runs/train_zoom2/last.pt', 'sunkit/weights/mbla-yolo.pt')"
-# The shipped run was started with time_budget_min: 80, which resolved to 110 epochs (first epoch
+#   python -c "from sunkit.seg.train import export_weights; export_weights('runs/train_zoom2/last.pt', 'runs/train_zoom2/mbla-yolo-stage3.pt')"
+# The session-4 run was started with time_budget_min: 80, which resolved to 110 epochs (first epoch
 # 44 s); the count is fixed here. It started from sunkit/weights/mbla-yolo.pt as shipped then
 # (the stage-2 export, sha256 abc38ab7fd95c7cacbd830a53db8763b498fa76f7830ae291ac9b7af795a480c).
 data: data/train/samples.csv
