@@ -76,8 +76,9 @@ MERGE_MODES = ("best", "union")
 #: Deployed test-time flip (:func:`load_predictor`, ``sunkit segment``, ``sunkit measure --masks model``).
 #: Chosen, with :data:`DEFAULT_MASK_THRESHOLD`, on held-out scenes (the ``train`` card's val split and
 #: 120 plants of another seed, never the ``benchmark`` card): the end-to-end thickness MAPE fell from
-#: 30.2 % to 21.1 % with the stage-2 weights and from 21.9 % to 16.8 % with the shipped stage-3 ones
-#: (``benchmarks/seg_tuning.md``).
+#: 30.2 % to 21.1 % with the stage-2 weights and from 21.9 % to 16.8 % with the stage-3 ones (shipped
+#: in session 4; the stage-5 weights shipped since were scored with these settings,
+#: ``benchmarks/seg_tuning.md``).
 DEFAULT_FLIP_TTA = True
 #: Deployed mask probability thresholds per dataset class (disc_surface, disc_edge): the edge's is
 #: raised above the reference 0.5 because the rim thickness is the extent of the edge mask, and a
