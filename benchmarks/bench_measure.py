@@ -8,9 +8,13 @@ For each capture (label masks), both are timed interleaved in the same process, 
 
 - ours: ``sunkit.measure.measure_view`` (back-projection with the organised outlier test, robust
   surface fit, fill, PCA pose, boundary ray intersection, diameter / thickness, flags);
-- plain: back-projection of the same region, Open3D ``voxel_down_sample`` (1 mm),
-  ``remove_statistical_outlier`` (20 neighbours, 2 sigma) and PCA
-  (``sunkit.measure.plain_open3d_chain``).
+- plain: back-projection of the measured region (the disc surface of a front view, the disc edge
+  of a side view), Open3D ``voxel_down_sample`` (1 mm), ``remove_statistical_outlier``
+  (20 neighbours, 2 sigma) and PCA (``sunkit.measure.plain_open3d_chain``);
+- plain, both regions (side views): the plain chain on the disc edge and, separately, on the disc
+  surface. Our side view reads both (the disc surface gives the head axis and widens the
+  silhouette), so this is the like-for-like comparison; the first keeps the numbers of earlier runs
+  comparable.
 
 Prints the median of each and the ratio ours / plain per capture and overall (target <= 0.5).
 Without a dataset folder, a synthetic 640x480 capture with a ~30k-pixel disc is ray-cast by
@@ -70,17 +74,23 @@ def main(argv: list[str] | None = None) -> int:
         depth = cap.depth_mm()
         measure_view(cap, masks, view=view)  # warm-up
         plain_open3d_chain(depth, masks[cls], cap.intrinsics)
-        t = {"ours_wall": [], "plain_wall": [], "ours_cpu": [], "plain_cpu": []}
+        # the other region, for the both-regions baseline (side views; too small a surface is skipped)
+        other = masks[0] if view == "side" and int(masks[0].sum()) >= 30 else None
+        t = {"ours_wall": [], "plain_wall": [], "ours_cpu": [], "plain_cpu": [], "other_cpu": []}
         for _ in range(args.repeats):
             w0, c0 = time.perf_counter(), time.process_time()
             vm = measure_view(cap, masks, view=view)
             w1, c1 = time.perf_counter(), time.process_time()
             plain_open3d_chain(cap.depth_mm(), masks[cls], cap.intrinsics)
             w2, c2 = time.perf_counter(), time.process_time()
+            if other is not None:
+                plain_open3d_chain(cap.depth_mm(), other, cap.intrinsics)
+            c3 = time.process_time()
             t["ours_wall"].append(w1 - w0)
             t["plain_wall"].append(w2 - w1)
             t["ours_cpu"].append(c1 - c0)
             t["plain_cpu"].append(c2 - c1)
+            t["other_cpu"].append(c3 - c2)
         med = {k: 1e3 * float(np.median(v)) for k, v in t.items()}
         h, w = cap.depth.shape
         rows.append(dict(capture=f"{cap.plant_id or '-'}/{view}", view=view, image=f"{w}x{h}",
@@ -100,6 +110,9 @@ def main(argv: list[str] | None = None) -> int:
         ow, pw = sum(r["ours_wall"] for r in rs), sum(r["plain_wall"] for r in rs)
         print(f"{label:13s}: cpu ours {oc:7.1f} ms vs plain {pc:7.1f} ms -> ratio {oc / pc:.2f}; "
               f"wall {ow:7.1f} vs {pw:7.1f} -> {ow / pw:.2f}  (target <= 0.5)")
+        if sel == "side":
+            bc = pc + sum(r["other_cpu"] for r in rs)
+            print(f"{'':13s}  cpu ours {oc:7.1f} ms vs plain on both regions {bc:7.1f} ms -> ratio {oc / bc:.2f}")
     return 0
 
 

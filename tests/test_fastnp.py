@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sunkit.cloud.fastnp import median, quantile
+from sunkit.cloud.fastnp import median, quantile, quantile_rows
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 7, 10, 101, 1000])
@@ -31,3 +31,13 @@ def test_inputs_are_not_modified():
     median(x)
     quantile(x, [0.1, 0.9])
     assert x.tolist() == [5.0, 1.0, 4.0, 2.0]
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 10, 101, 1500])
+def test_quantile_rows_is_bit_identical_to_numpy_along_the_last_axis(n):
+    rng = np.random.default_rng(n)
+    x = rng.normal(size=(25, n)) * 40.0 + rng.uniform(-100, 100, size=(25, 1))
+    for q in (0.0, 0.03, 0.5, 0.97, 1.0):
+        assert np.array_equal(quantile_rows(x, q), np.quantile(x, q, axis=-1))
+    with pytest.raises(ValueError, match="2-D"):
+        quantile_rows(np.zeros(5), 0.5)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["median", "quantile"]
+__all__ = ["median", "quantile", "quantile_rows"]
 
 
 def median(x: np.ndarray) -> float:
@@ -65,3 +65,36 @@ def quantile(x: np.ndarray, q):
     out = np.where(t >= 0.5, bv - d * (1.0 - t), av + d * t)
     out = np.where(hi == lo, av, out)
     return float(out[0]) if np.ndim(q) == 0 else out
+
+
+def quantile_rows(x: np.ndarray, q: float) -> np.ndarray:
+    """One quantile of every row of a finite 2-D array, ``np.quantile(x, q, axis=-1)`` (linear).
+
+    The side-view tilt search takes an envelope quantile of a few dozen rows (one per candidate
+    tilt) of a few hundred to a few thousand values each; one row-wise partition at the two
+    neighbouring order statistics replaces numpy's general path.
+
+    Parameters
+    ----------
+    x : (R, N) float, N >= 1
+    q : float in [0, 1]
+
+    Returns
+    -------
+    (R,) float64
+    """
+    a = np.asarray(x, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] == 0:
+        raise ValueError(f"quantile_rows needs a non-empty 2-D array, got shape {a.shape}")
+    n = a.shape[1]
+    virt = float(q) * (n - 1)
+    lo = min(max(int(np.floor(virt)), 0), n - 1)
+    hi = min(lo + 1, n - 1)
+    p = np.partition(a, [lo, hi] if hi != lo else lo, axis=1)
+    av, bv = p[:, lo], p[:, hi]
+    if hi == lo:
+        return av.copy()
+    t = virt - lo
+    d = bv - av
+    # numpy's _lerp, as in quantile()
+    return bv - d * (1.0 - t) if t >= 0.5 else av + d * t

@@ -490,11 +490,22 @@ def fit_cylinder(
     )
 
 
+def _lstsq_small(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Least squares of a tall, well-conditioned ``(N, k)`` system with k <= 5 by the normal
+    equations (a third of ``np.linalg.lstsq``'s time at N ~ 800), falling back to ``lstsq`` when
+    the normal matrix is near singular (condition above 1e10)."""
+    ata = A.T @ A
+    if np.linalg.cond(ata) < 1e10:
+        return np.linalg.solve(ata, A.T @ b)
+    return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
 def _algebraic_cone(x, y, t, w, taper: bool):
     """Weighted algebraic fit of x^2 + y^2 = 2 cx x + 2 cy y + c0 (+ c1 t + c2 t^2)."""
     cols = [x, y, np.ones_like(x)] + ([t, t * t] if taper else [])
     A = np.column_stack(cols) * w[:, None]
-    sol, *_ = np.linalg.lstsq(A, (x * x + y * y) * w, rcond=None)
+    b = (x * x + y * y) * w
+    sol = _lstsq_small(A, b)
     cx, cy = sol[0] / 2, sol[1] / 2
     c0 = sol[2] + cx * cx + cy * cy
     c1, c2 = (sol[3], sol[4]) if taper else (0.0, 0.0)

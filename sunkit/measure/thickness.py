@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sunkit.cloud.fastnp import median
+from sunkit.cloud.fastnp import median, quantile_rows
+from sunkit.cloud.fastnp import quantile as _quantile
 from sunkit.cloud.surface import cross3
 from sunkit.errors import MeasurementError
 from sunkit.measure.results import ThicknessResult
@@ -235,11 +236,14 @@ def fit_band_planes(
 
     def envelope(tt_u, tt_l):
         """Upper/lower envelope levels and how many candidates lie within band_w of them."""
-        cu = np.quantile(tt_u, 1.0 - envelope_q, axis=-1, keepdims=True)
-        cl = np.quantile(tt_l, envelope_q, axis=-1, keepdims=True)
+        if tt_u.ndim == 1:
+            cu, cl = _quantile(tt_u, 1.0 - envelope_q), _quantile(tt_l, envelope_q)
+        else:  # one row per candidate tilt
+            cu = quantile_rows(tt_u, 1.0 - envelope_q)[:, None]
+            cl = quantile_rows(tt_l, envelope_q)[:, None]
         nu = np.count_nonzero((tt_u > cu - band_w) & (tt_u < cu + band_w), axis=-1)
         nl = np.count_nonzero((tt_l < cl + band_w) & (tt_l > cl - band_w), axis=-1)
-        return cu[..., 0], cl[..., 0], nu + nl
+        return (cu, cl, nu + nl) if tt_u.ndim == 1 else (cu[:, 0], cl[:, 0], nu + nl)
 
     eps = np.zeros(2)
     if tilt and len(iu) + len(il) >= 12:

@@ -394,7 +394,8 @@ def _disc_axis(run: _Run, band_centroid: np.ndarray) -> np.ndarray | None:
         return None
     pts = back_project(run.depth, inl, run.intr)
     try:
-        surf = fit_height_surface(pts, degree=1, iters=cfg.robust_iters)
+        # a plane's normal from an even subset: 4000 points fix it far below a pixel's worth
+        surf = fit_height_surface(pts, degree=1, iters=cfg.robust_iters, max_points=4000)
     except MeasurementError:
         return None
     n = surf.mean_normal()

@@ -16,7 +16,15 @@ key                  meaning
 ``epochs``           epochs trained; ``wall_time_s`` training time; ``device`` where it ran
 ``metrics``          validation metrics of the exported epoch (``{}`` when none were computed)
 ``sunkit_version``   package version and ``git_revision`` of the code that trained it
+``ensemble_states``  optional: the further members' state dicts of an anchor-wise ensemble
+                     (:class:`sunkit.seg.ensemble.EnsembleSeg`; ``model_state`` is member 0)
+``ensemble_members`` with it: per member, where it came from (``source``), ``epochs``,
+                     ``wall_time_s``, ``train_config``, ``metrics`` and ``git_revision``
 ===================  =====================================================================
+
+:func:`save_ensemble` writes an ensemble file from weights files or checkpoints of one variant;
+:func:`load_weights` returns an :class:`~sunkit.seg.ensemble.EnsembleSeg` for it, which the predictor
+uses like one model.
 """
 
 from __future__ import annotations
@@ -29,10 +37,22 @@ import torch
 
 from sunkit.errors import DataFileError, ModelError
 
-__all__ = ["WEIGHTS_FORMAT", "default_weights_path", "save_weights", "load_weights", "read_weights_meta"]
+__all__ = [
+    "WEIGHTS_FORMAT",
+    "default_weights_path",
+    "save_weights",
+    "save_ensemble",
+    "load_weights",
+    "read_weights_meta",
+]
 
 WEIGHTS_FORMAT = "sunkit-seg-weights/1"
 _REQUIRED = ("model_state", "variant", "num_classes", "class_names", "imgsz")
+_TENSORS = ("model_state", "ensemble_states")
+
+
+def _half(state: dict) -> dict:
+    return {k: (v.detach().half() if v.is_floating_point() else v.detach()).cpu().clone() for k, v in state.items()}
 
 
 def default_weights_path() -> Path:
@@ -40,7 +60,7 @@ def default_weights_path() -> Path:
     return Path(__file__).resolve().parents[1] / "weights" / "mbla-yolo.pt"
 
 
-def save_weights(state: dict, path: str | Path, *, meta: dict) -> Path:
+def save_weights(state: dict, path: str | Path, *, meta: dict, members: list[dict] | None = None) -> Path:
     """Write a weights file atomically (temporary file, then ``os.replace``).
 
     Parameters
@@ -52,6 +72,9 @@ def save_weights(state: dict, path: str | Path, *, meta: dict) -> Path:
     meta : dict
         The other keys of the table in the module docstring (``variant``, ``num_classes``,
         ``class_names``, ``imgsz`` required).
+    members : list of dict, optional
+        Further state dicts of the same architecture: the file then holds an ensemble
+        (``ensemble_states``; see :func:`save_ensemble`).
 
     Returns
     -------
@@ -61,11 +84,9 @@ def save_weights(state: dict, path: str | Path, *, meta: dict) -> Path:
     missing = [k for k in _REQUIRED if k != "model_state" and k not in meta]
     if missing:
         raise ModelError(f"{path}: weights metadata is missing {', '.join(missing)}")
-    half = {
-        k: (v.detach().half() if v.is_floating_point() else v.detach()).cpu().clone()
-        for k, v in state.items()
-    }
-    payload = {"format": WEIGHTS_FORMAT, **meta, "model_state": half}
+    payload = {"format": WEIGHTS_FORMAT, **meta, "model_state": _half(state)}
+    if members:
+        payload["ensemble_states"] = [_half(m) for m in members]
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
@@ -95,7 +116,55 @@ def _read(path: Path) -> dict:
 def read_weights_meta(path: str | Path | None = None) -> dict:
     """Everything in a weights file except the tensors (``path`` defaults to the shipped weights)."""
     payload = _read(Path(path) if path is not None else default_weights_path())
-    return {k: v for k, v in payload.items() if k != "model_state"}
+    return {k: v for k, v in payload.items() if k not in _TENSORS}
+
+
+def save_ensemble(sources: list[str | Path], path: str | Path, *, max_mb: float = 12.0) -> Path:
+    """Write an anchor-wise ensemble of trained models as one weights file.
+
+    Parameters
+    ----------
+    sources : list of path
+        Two or more weights files or training checkpoints (their EMA weights) of one variant, scale,
+        class list and image size. The first gives the file's metadata (``train_config``, ``imgsz``,
+        ``epochs``, ...; the predictor's defaults such as zoom follow it).
+    path : path
+        Output file.
+    max_mb : float
+        Refuse to leave a file larger than this (MiB).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ModelError
+        Fewer than two sources, a source that is itself an ensemble, members that differ in
+        architecture, classes or image size, or a file over ``max_mb``.
+    """
+    if len(sources) < 2:
+        raise ModelError(f"{path}: an ensemble needs at least two weights files, got {len(sources)}")
+    payloads = [_read(Path(s)) for s in sources]
+    keys = ("variant", "scale", "num_classes", "classes", "imgsz")
+    ref = {k: payloads[0].get(k) for k in keys}
+    for src, pl in zip(sources, payloads, strict=True):
+        if "ensemble_states" in pl:
+            raise ModelError(f"{src}: is already an ensemble; list its sources instead")
+        got = {k: pl.get(k) for k in keys}
+        if got != ref:
+            raise ModelError(f"{src}: {got} does not match the first member {ref}")
+    meta = {k: v for k, v in payloads[0].items() if k not in _TENSORS and k != "format"}
+    meta["ensemble_members"] = [
+        {"source": str(src), **{k: pl.get(k) for k in ("epochs", "wall_time_s", "train_config", "metrics", "git_revision")}}
+        for src, pl in zip(sources, payloads, strict=True)
+    ]
+    out = save_weights(payloads[0]["model_state"], path, meta=meta, members=[pl["model_state"] for pl in payloads[1:]])
+    size_mb = out.stat().st_size / 2**20
+    if size_mb > max_mb:
+        out.unlink()
+        raise ModelError(f"{out}: the ensemble is {size_mb:.1f} MiB, over the {max_mb} MiB limit")
+    return out
 
 
 def load_weights(path: str | Path | None = None, *, device: str | torch.device = "cpu"):
@@ -111,8 +180,8 @@ def load_weights(path: str | Path | None = None, *, device: str | torch.device =
 
     Returns
     -------
-    model : sunkit.seg.model.SegModel
-        In eval mode, float32.
+    model : sunkit.seg.model.SegModel or sunkit.seg.ensemble.EnsembleSeg
+        In eval mode, float32 (an ensemble for a file with ``ensemble_states``).
     meta : dict
         The file's metadata (see the module docstring), without the tensors.
 
@@ -127,14 +196,21 @@ def load_weights(path: str | Path | None = None, *, device: str | torch.device =
 
     path = Path(path) if path is not None else default_weights_path()
     payload = _read(path)
-    model = build_model(
-        payload["variant"], num_classes=int(payload["num_classes"]), scale=payload.get("scale", "n")
-    )
-    state = {k: (v.float() if v.is_floating_point() else v) for k, v in payload["model_state"].items()}
-    try:
-        model.load_state_dict(state)
-    except RuntimeError as e:
-        first = str(e).strip().splitlines()[0]
-        raise ModelError(f"{path}: weights do not fit variant {payload['variant']!r} ({first})") from None
+    models = []
+    for states in [payload["model_state"], *payload.get("ensemble_states", [])]:
+        model = build_model(
+            payload["variant"], num_classes=int(payload["num_classes"]), scale=payload.get("scale", "n")
+        )
+        state = {k: (v.float() if v.is_floating_point() else v) for k, v in states.items()}
+        try:
+            model.load_state_dict(state)
+        except RuntimeError as e:
+            first = str(e).strip().splitlines()[0]
+            raise ModelError(f"{path}: weights do not fit variant {payload['variant']!r} ({first})") from None
+        models.append(model)
+    if len(models) > 1:
+        from sunkit.seg.ensemble import EnsembleSeg
+
+        model = EnsembleSeg(models)
     model.to(device).eval()
-    return model, {k: v for k, v in payload.items() if k != "model_state"}
+    return model, {k: v for k, v in payload.items() if k not in _TENSORS}
