@@ -191,8 +191,7 @@ def main(argv: list[str] | None = None) -> dict:
                      "conf": ns.conf, "merge": ns.merge, "limit": ns.limit, "refine_surface": ns.refine_surface, "variant": meta.get("variant"),
                      "weights_epochs": meta.get("epochs"), "classes": meta.get("classes")}
     summary["zoom_conf"] = ns.zoom_conf
-    mask_thr = ns.mask_threshold[0] if len(ns.mask_threshold) == 1 else ns.mask_threshold
-    tta = {"flip_tta": ns.flip_tta == "on", "mask_threshold": mask_thr}
+    tta = {"flip_tta": ns.flip_tta == "on", "mask_threshold": tuple(ns.mask_threshold)}
     summary.update(tta)
     zoom = {"auto": None, "on": True, "off": False}[ns.zoom]
     refine = (0,) if ns.refine_surface else ()

@@ -118,8 +118,7 @@ def segment(
     """Segment disc surface and disc edge with the MBLA-YOLO model."""
     from sunkit.seg.predict import DEFAULT_FLIP_TTA, DEFAULT_MASK_THRESHOLD, segment_samples
 
-    thr = DEFAULT_MASK_THRESHOLD if not mask_threshold else (
-        mask_threshold[0] if len(mask_threshold) == 1 else tuple(mask_threshold))
+    thr = tuple(mask_threshold) if mask_threshold else DEFAULT_MASK_THRESHOLD
     path = segment_samples(samples_csv, out, weights=weights, conf=conf, zoom=zoom, progress=not quiet,
                            flip_tta=DEFAULT_FLIP_TTA if flip_tta is None else flip_tta, mask_threshold=thr)
     typer.echo(f"wrote {path}")

@@ -343,6 +343,9 @@ def test_flip_tta_scores_a_class_seen_by_one_run_as_half():
 
 
 def test_predictor_rejects_bad_mask_thresholds():
-    for bad in (0.0, 1.0, (0.5,), (0.5, 0.5, 0.5), float("nan")):
+    for bad in (0.0, 1.0, (0.5, 0.5, 0.5), (1.2,), (), float("nan")):
         with pytest.raises(ValidationError, match="mask_threshold"):
             Predictor(ContentModel(), imgsz=128, mask_threshold=bad)
+    # one value, as a float or a one-element sequence (a repeated CLI option given once), is every class's
+    assert Predictor(ContentModel(), imgsz=128, mask_threshold=(0.4,)).mask_threshold == (0.4, 0.4)
+    assert Predictor(ContentModel(), imgsz=128, mask_threshold=0.4).mask_threshold == (0.4, 0.4)

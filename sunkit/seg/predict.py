@@ -422,7 +422,8 @@ class Predictor:
         probabilities averaged over the runs that found the class, box averaged, score averaged (0 for
         a run that missed it); the fused detections returned pass ``conf``.
     mask_threshold : float or sequence of float
-        Mask probability threshold (0.5 = logit 0, the reference), one value or one per dataset class.
+        Mask probability threshold (0.5 = logit 0, the reference): one value (a float or a
+        one-element sequence) for every class, or one per dataset class.
     """
 
     def __init__(
@@ -475,8 +476,8 @@ class Predictor:
         self.zoom_conf = float(zoom_conf)
         self.flip_tta = bool(flip_tta)
         thr = np.asarray(mask_threshold, dtype=np.float64)
-        if thr.ndim == 0:
-            thr = np.full(self.num_classes, thr)
+        if thr.ndim == 0 or thr.shape == (1,):  # one threshold for every class
+            thr = np.full(self.num_classes, thr.reshape(-1)[0])
         if thr.shape != (self.num_classes,) or not ((thr > 0) & (thr < 1)).all():
             raise ValidationError(
                 f"mask_threshold: expected one probability in (0, 1) or one per class ({self.num_classes}), "
