@@ -140,6 +140,19 @@ def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None =
             + ": the export of the previous stage of the recipe (`sunkit/weights/mbla-yolo*.train.yaml`; "
             "`make weights` runs the stages in order).",
         ]
+    members = meta.get("ensemble_members") or []
+    if members:
+        lines += [f"This file is an anchor-wise ensemble of {len(members)} models (`sunkit.seg.ensemble.EnsembleSeg`: "
+                  "boxes and class scores averaged, and every anchor's mask logit the mean of the members'); it "
+                  "costs one forward pass per member. The lines above describe member 1. The members:", "",
+                  "| member | source | epochs | wall time min | seed | lr0 | init weights | git revision |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for i, m in enumerate(members, 1):
+            c = m.get("train_config") or {}
+            lines.append(f"| {i} | `{_rel(m.get('source'))}` | {m.get('epochs')} | "
+                         f"{_fmt((m.get('wall_time_s') or 0) / 60, 1)} | {c.get('seed')} | {c.get('lr0')} | "
+                         f"`{c.get('init_weights')}` | `{m.get('git_revision')}` |")
+        lines.append("")
     vm = meta.get("metrics") or {}
     if vm:
         lines += ["Validation metrics of the exported epoch (trainer's `val` split, reference procedure):", "",
