@@ -144,7 +144,7 @@ def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None =
     if members:
         lines += [f"This file is an anchor-wise ensemble of {len(members)} models (`sunkit.seg.ensemble.EnsembleSeg`: "
                   "boxes and class scores averaged, and every anchor's mask logit the mean of the members'); it "
-                  "costs one forward pass per member. The lines above describe member 1. The members:", "",
+                  "costs one forward pass per member. The lines above and the validation metrics below describe member 1. The members:", "",
                   "| member | source | epochs | wall time min | seed | lr0 | init weights | git revision |",
                   "|---|---|---|---|---|---|---|---|"]
         for i, m in enumerate(members, 1):

@@ -148,6 +148,16 @@ def test_train_init_weights_of_another_variant_raises(samples, tmp_path):
         train(_cfg(samples, tmp_path / "b", variant="yolo11n-seg", init_weights=str(tmp_path / "a" / "last.pt")))
 
 
+def test_train_init_weights_from_an_ensemble_raises(samples, tmp_path):
+    from sunkit.errors import ModelError
+    from sunkit.seg.weights import save_ensemble
+
+    train(_cfg(samples, tmp_path / "a"))
+    ens = save_ensemble([tmp_path / "a" / "last.pt", tmp_path / "a" / "last.pt"], tmp_path / "ens.pt")
+    with pytest.raises(ModelError, match="an ensemble cannot initialise a training run"):
+        train(_cfg(samples, tmp_path / "b", init_weights=str(ens)))
+
+
 def test_shipped_recipes_are_valid_and_chain_their_stages():
     from pathlib import Path
 

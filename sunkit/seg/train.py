@@ -470,6 +470,9 @@ def train(config: TrainConfig | dict | str | Path, *, stop_after_epochs: int | N
         from sunkit.seg.weights import load_weights
 
         init_model, init_meta = load_weights(cfg.init_weights, device="cpu")
+        if init_meta.get("ensemble_members"):
+            raise ModelError(f"{cfg.init_weights}: an ensemble cannot initialise a training run; pass one of its "
+                             f"members ({', '.join(m['source'] for m in init_meta['ensemble_members'])})")
         if init_meta.get("variant") != cfg.variant or int(init_meta.get("num_classes", -1)) != nc:
             raise ModelError(
                 f"{cfg.init_weights}: init weights are {init_meta.get('variant')} with "
