@@ -47,9 +47,9 @@ lint: $(STAMP)
 lab: $(STAMP)
 	$(VENV)/bin/jupyter lab notebooks/
 
-# the shipped segmentation weights from scratch: train card, stage 1, then stages 2, 3 and 5 (zoom
-# fine-tunes; stage 4 was a trial not adopted), export (about 5 h 10 min on a 2-core CPU; the model
-# card is then `benchmarks/eval_segmentation.py --model-card`)
+# the shipped segmentation weights from scratch: train card, stage 1, then stages 2, 3, 5 and 6b (zoom
+# fine-tunes; stages 4 and 6 were trials not adopted), export (about 6 h 30 min on a 2-core CPU; the
+# model card is then `benchmarks/eval_segmentation.py --model-card`)
 weights: $(STAMP)
 	@if [ ! -f data/train/samples.csv ]; then $(VENV)/bin/sunkit dataset build train --out data/train; fi
 	$(PY) -m sunkit.seg.train --config sunkit/weights/mbla-yolo.stage1.train.yaml --export runs/train_mbla/mbla-yolo-stage1.pt
@@ -58,7 +58,9 @@ weights: $(STAMP)
 	$(PY) -m sunkit.seg.train --config sunkit/weights/mbla-yolo.stage3.train.yaml
 	$(PY) -c "from sunkit.seg.train import export_weights; export_weights('runs/train_zoom2/last.pt', 'runs/train_zoom2/mbla-yolo-stage3.pt')"
 	$(PY) -m sunkit.seg.train --config sunkit/weights/mbla-yolo.stage5.train.yaml
-	$(PY) -c "from sunkit.seg.train import export_weights; export_weights('runs/train_zoom4/last.pt', 'sunkit/weights/mbla-yolo.pt')"
+	$(PY) -c "from sunkit.seg.train import export_weights; export_weights('runs/train_zoom4/last.pt', 'runs/train_zoom4/mbla-yolo-stage5.pt')"
+	$(PY) -m sunkit.seg.train --config sunkit/weights/mbla-yolo.stage6b.train.yaml
+	$(PY) -c "from sunkit.seg.train import export_weights; export_weights('runs/train_zoom6/last.pt', 'sunkit/weights/mbla-yolo.pt')"
 
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/run_all.py

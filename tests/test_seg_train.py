@@ -166,18 +166,21 @@ def test_shipped_recipes_are_valid_and_chain_their_stages():
     stage2 = TrainConfig.from_yaml(root / "mbla-yolo.train.yaml")
     stage3 = TrainConfig.from_yaml(root / "mbla-yolo.stage3.train.yaml")
     stage5 = TrainConfig.from_yaml(root / "mbla-yolo.stage5.train.yaml")
+    stage6 = TrainConfig.from_yaml(root / "mbla-yolo.stage6b.train.yaml")
     assert stage1.init_weights is None
     # each stage starts from the previous stage's export, as `make weights` writes them
     assert stage2.init_weights == "runs/train_mbla/mbla-yolo-stage1.pt"
     assert stage3.init_weights == "runs/train_zoom/mbla-yolo-stage2.pt"
     assert stage5.init_weights == f"{stage3.out}/mbla-yolo-stage3.pt"
+    assert stage6.init_weights == f"{stage5.out}/mbla-yolo-stage5.pt"
     make = (root.parents[1] / "Makefile").read_text()
     assert "export_weights('runs/train_zoom/last.pt', 'runs/train_zoom/mbla-yolo-stage2.pt')" in make
     assert f"export_weights('{stage3.out}/last.pt', '{stage5.init_weights}')" in make
-    assert f"export_weights('{stage5.out}/last.pt', 'sunkit/weights/mbla-yolo.pt')" in make
+    assert f"export_weights('{stage5.out}/last.pt', '{stage6.init_weights}')" in make
+    assert f"export_weights('{stage6.out}/last.pt', 'sunkit/weights/mbla-yolo.pt')" in make
     # the stages run in this order, each written before the next one reads it
     order = [make.index(f"--config sunkit/weights/mbla-yolo.{n}.yaml") for n in
-             ("stage1.train", "train", "stage3.train", "stage5.train")]
+             ("stage1.train", "train", "stage3.train", "stage5.train", "stage6b.train")]
     assert order == sorted(order)
-    assert len({stage2.out, stage3.out, stage5.out}) == 3
-    assert all(s.zoom > 0 and s.time_budget_min is None for s in (stage3, stage5)) and stage2.zoom > 0
+    assert len({stage2.out, stage3.out, stage5.out, stage6.out}) == 4
+    assert all(s.zoom > 0 and s.time_budget_min is None for s in (stage3, stage5, stage6)) and stage2.zoom > 0

@@ -1,12 +1,13 @@
-# Stage 5 (the shipped weights sunkit/weights/mbla-yolo.pt since session 5; TrainConfig fields,
-# sunkit.seg.train): a third zoom fine-tune, from the stage-3 export. The stage-3 run was still
+# Stage 5 (the shipped weights of session 5; since session 6 the start of stage 6b,
+# sunkit/weights/mbla-yolo.stage6b.train.yaml; TrainConfig fields, sunkit.seg.train): a third zoom
+# fine-tune, from the stage-3 export. The stage-3 run was still
 # improving at its last epoch, so this one runs longer (165 epochs instead of 110) at the same peak
 # learning rate, with more crops (80 % of the images instead of 70 %) and another seed. (A stage 4,
 # 63 epochs at lr0 5e-4 from the same start, was measured and not adopted: benchmarks/seg_tuning.md.)
 # One torch thread; the other core was left to evaluation while it ran. `make weights` runs
-# stage 1, stage 2, stage 3, then this, and exports the last epoch:
+# stage 1, stage 2, stage 3, then this, exports the last epoch, then runs stage 6b:
 #   python -m sunkit.seg.train --config sunkit/weights/mbla-yolo.stage5.train.yaml
-#   python -c "from sunkit.seg.train import export_weights; export_weights('runs/train_zoom4/last.pt', 'sunkit/weights/mbla-yolo.pt')"
+#   python -c "from sunkit.seg.train import export_weights; export_weights('runs/train_zoom4/last.pt', 'runs/train_zoom4/mbla-yolo-stage5.pt')"
 data: data/train/samples.csv
 variant: mbla-yolo
 model_scale: n
