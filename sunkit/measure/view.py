@@ -470,15 +470,18 @@ def _measure_side(run: _Run) -> dict:
     else:
         ring = inl & ~cv2.erode(inl.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
         bnd = back_project(run.depth, ring, run.intr)
+    def thickness_on(band, bnd):
+        return measure_thickness(
+            bnd, band, method=cfg.thickness_method, sector_deg=cfg.sector_deg, limb_margin_deg=cfg.limb_margin_deg,
+            quantile=cfg.thickness_quantile, curve_tol_mm=tol, band_points=pts,
+        )
+
     if band is None or cfg.thickness_method == "extent":
         t = pts @ axis
         thick = float(np.percentile(t, 99) - np.percentile(t, 1))
         n_sec, curve_pts = 0, (-1, -1)
     else:
-        res = measure_thickness(
-            bnd, band, method=cfg.thickness_method, sector_deg=cfg.sector_deg, limb_margin_deg=cfg.limb_margin_deg,
-            quantile=cfg.thickness_quantile, curve_tol_mm=tol, band_points=pts,
-        )
+        res = thickness_on(band, bnd)
         thick, n_sec, curve_pts = res.thickness_mm, res.n_sectors, (res.n_upper, res.n_lower)
     diameter = _side_diameter(run, pts, bnd, band, axis)
     if (source == "disc" and band is not None and rays is not None and cfg.thickness_method != "extent"
@@ -493,11 +496,7 @@ def _measure_side(run: _Run) -> dict:
             if _outline_score(alt, rays, pts, cfg, tol, alt_bnd) > _outline_score(band, rays, pts, cfg, tol, bnd):
                 run.flag("band_radius_from_silhouette")
                 band, bnd = alt, alt_bnd
-                res = measure_thickness(
-                    bnd, band, method=cfg.thickness_method, sector_deg=cfg.sector_deg,
-                    limb_margin_deg=cfg.limb_margin_deg, quantile=cfg.thickness_quantile, curve_tol_mm=tol,
-                    band_points=pts,
-                )
+                res = thickness_on(band, bnd)
                 thick, curve_pts = res.thickness_mm, (res.n_upper, res.n_lower)
     if source == "band" and band is not None and np.isfinite(diameter) and diameter > 0:
         # two independent radii (curvature of the band, silhouette angle) agree only when the
