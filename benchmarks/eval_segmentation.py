@@ -159,6 +159,8 @@ def main(argv: list[str] | None = None) -> dict:
                    help="per-class mask rule of segment (sunkit.seg.predict.MERGE_MODES)")
     p.add_argument("--refine-surface", action="store_true",
                    help="experimental: guided-filter refinement of the disc-surface masks in segment")
+    p.add_argument("--refiner", default=None, metavar="PT",
+                   help="second-stage disc-edge refiner weights (sunkit.seg.refine); default none")
     p.add_argument("--model-card", default=None, metavar="MD",
                    help="also write a model card from the weights and this summary (benchmarks/write_model_card.py)")
     ns = p.parse_args(argv)
@@ -193,6 +195,8 @@ def main(argv: list[str] | None = None) -> dict:
     summary["zoom_conf"] = ns.zoom_conf
     tta = {"flip_tta": ns.flip_tta == "on", "mask_threshold": tuple(ns.mask_threshold)}
     summary.update(tta)
+    summary["refiner"] = ns.refiner
+    tta["refiner"] = ns.refiner
     zoom = {"auto": None, "on": True, "off": False}[ns.zoom]
     refine = (0,) if ns.refine_surface else ()
     seg_pred: dict = {}

@@ -57,6 +57,7 @@ __all__ = [
     "DEFAULT_MASK_THRESHOLD",
     "DEFAULT_WEIGHTS",
     "MERGE_MODES",
+    "CropPrediction",
     "SegResult",
     "Predictor",
     "crop_to_boxes",
@@ -371,6 +372,28 @@ def crop_to_boxes(masks: torch.Tensor, boxes: torch.Tensor) -> torch.Tensor:
     return masks * inside
 
 
+@dataclass(frozen=True, eq=False)
+class CropPrediction:
+    """The second (zoom) pass of :class:`Predictor` on its crop, before any refiner.
+
+    Attributes
+    ----------
+    crop : (S, S, 3) uint8
+        The square crop (``sunkit.seg.letterbox.crop_square``).
+    origin : (int, int)
+        Image pixel ``(x0, y0)`` of the crop's top-left corner.
+    result : SegResult
+        The crop's detections, in crop pixels.
+    probs : dict of int to (S, S) float32
+        Mask probabilities of each detected class's best detection (0 outside its box).
+    """
+
+    crop: np.ndarray
+    origin: tuple[int, int]
+    result: SegResult
+    probs: dict[int, np.ndarray]
+
+
 class Predictor:
     """Runs a segmentation model on RGB images and returns masks at the original resolution.
 
@@ -424,6 +447,8 @@ class Predictor:
     mask_threshold : float or sequence of float
         Mask probability threshold (0.5 = logit 0, the reference): one value (a float or a
         one-element sequence) for every class, or one per dataset class.
+    refiner : sunkit.seg.refine.EdgeRefiner, optional
+        Second-stage mask refiner applied to the zoom crop (:mod:`sunkit.seg.refine`); needs ``zoom``.
     """
 
     def __init__(
@@ -447,6 +472,7 @@ class Predictor:
         zoom_conf: float = 0.05,
         flip_tta: bool = False,
         mask_threshold: float | Sequence[float] = 0.5,
+        refiner=None,
     ) -> None:
         if merge not in MERGE_MODES:
             raise ValidationError(f"merge: expected one of {', '.join(MERGE_MODES)}, got {merge!r}")
@@ -483,6 +509,9 @@ class Predictor:
                 f"mask_threshold: expected one probability in (0, 1) or one per class ({self.num_classes}), "
                 f"got {mask_threshold!r}")
         self.mask_threshold = tuple(float(t) for t in thr)
+        if refiner is not None and not self.zoom:
+            raise ValidationError("refiner: works on the zoom crop; it needs zoom=True")
+        self.refiner = refiner
 
     def _forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         out = self.model(x)
@@ -513,10 +542,41 @@ class Predictor:
         window = self.zoom_window(first)
         if window is not None:
             crop, origin = crop_square(color, *window)
-            second = _paste(self._segment(crop), origin, color.shape[:2])
+            if self.refiner is None:
+                res = self._segment(crop)
+            else:
+                res, probs = self._segment(crop, probs=True)
+                res = self.refiner.apply(crop, res, probs)
+            second = _paste(res, origin, color.shape[:2])
             if len(second.scores):
                 return second
         return _above(first, self.conf)
+
+    @torch.inference_mode()
+    def predict_crop(self, color: np.ndarray) -> CropPrediction | None:
+        """The zoom pass of :meth:`predict` before any refiner, with its mask probabilities.
+
+        Parameters
+        ----------
+        color : (H, W, 3) uint8
+            RGB image.
+
+        Returns
+        -------
+        CropPrediction or None
+            None when the predictor does not zoom or the first pass finds no head.
+        """
+        color = np.asarray(color)
+        if color.ndim != 3 or color.shape[2] != 3 or color.dtype != np.uint8:
+            raise ValidationError(f"color: expected (H, W, 3) uint8 RGB, got {color.shape} {color.dtype}")
+        if not self.zoom:
+            return None
+        window = self.zoom_window(self._predict_once(color, conf=min(self.zoom_conf, self.conf)))
+        if window is None:
+            return None
+        crop, origin = crop_square(color, *window)
+        res, probs = self._segment(crop, probs=True)
+        return CropPrediction(crop, origin, res, probs)
 
     def zoom_window(self, first: SegResult) -> tuple[tuple[float, float], float] | None:
         """Centre ``(x, y)`` and side (px) of the second-pass crop for a first-pass result; None
@@ -527,14 +587,23 @@ class Predictor:
         side = max(box[2] - box[0], box[3] - box[1]) * self.zoom_margin
         return ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2), side
 
-    def _segment(self, color: np.ndarray) -> SegResult:
-        """One pass at ``conf``, fused with the mirrored image's pass when ``flip_tta``."""
+    def _segment(self, color: np.ndarray, *, probs: bool = False):
+        """One pass at ``conf``, fused with the mirrored image's pass when ``flip_tta``; with
+        ``probs`` also ``{cls: (H, W) float32}``, the mask probabilities of each class's best
+        detection over the whole image (0 outside its box; flip-fused as its mask is)."""
         if not self.flip_tta:
-            return self._predict_once(color)
+            if not probs:
+                return self._predict_once(color)
+            res, soft = self._predict_once(color, soft=True)
+            return res, _prob_maps(soft, color.shape[:2], set(res.classes.tolist()))
         low = min(self.conf, self.zoom_conf)  # a class one run finds weakly still adds its score
         res, soft = self._predict_once(color, conf=low, soft=True)
         _, soft_m = self._predict_once(np.ascontiguousarray(color[:, ::-1]), conf=low, soft=True)
-        return _above(_fuse_mirrored(res, soft, soft_m), self.conf)
+        fused, maps = _fuse_mirrored(res, soft, soft_m, probs=True)
+        out = _above(fused, self.conf)
+        if not probs:
+            return out
+        return out, {c: m for c, m in maps.items() if c in set(out.classes.tolist())}
 
     def _predict_once(self, color: np.ndarray, conf: float | None = None, *, soft: bool = False):
         """One pass; with ``soft`` also the best detection's mask probabilities per dataset class,
@@ -587,7 +656,19 @@ class Predictor:
         return (res, best_soft) if soft else res
 
 
-def _fuse_mirrored(res: SegResult, soft: dict, soft_m: dict) -> SegResult:
+def _prob_maps(soft: dict, shape: tuple[int, int], classes: set[int]) -> dict[int, np.ndarray]:
+    """``{cls: (H, W) float32}`` mask probabilities from :meth:`Predictor._predict_once`'s ``soft``
+    entries (0 outside the box), for the classes in ``classes``."""
+    maps = {}
+    for cls, (_, _, r0, c0, prob, _) in soft.items():
+        if cls in classes:
+            m = np.zeros(shape, np.float32)
+            m[r0:r0 + prob.shape[0], c0:c0 + prob.shape[1]] = prob
+            maps[cls] = m
+    return maps
+
+
+def _fuse_mirrored(res: SegResult, soft: dict, soft_m: dict, *, probs: bool = False):
     """Flip test-time augmentation: fuse each class's best detection with the mirrored run's.
 
     ``res`` / ``soft`` come from the image, ``soft_m`` from the image mirrored left-right
@@ -595,10 +676,12 @@ def _fuse_mirrored(res: SegResult, soft: dict, soft_m: dict) -> SegResult:
     has the mean mask probability of the runs that found it (mirrored back), thresholded at the class's
     mask threshold, the mean box of those runs and the mean score of both runs (0 for a miss); it
     replaces the class's best detection, the other detections of ``res`` are kept. A fused detection
-    whose mask is empty is dropped.
+    whose mask is empty is dropped. With ``probs`` also ``{cls: (H, W) float32}``, the fused
+    probabilities of every class found.
     """
     h0, w0 = res.masks.shape[1:]
     inst, boxes, scores, classes = [], [], [], []
+    maps: dict[int, np.ndarray] = {}
     for cls in sorted(set(soft) | set(soft_m)):
         acc = np.zeros((h0, w0), np.float32)
         runs, bxs, sc = 0, [], 0.0
@@ -616,6 +699,7 @@ def _fuse_mirrored(res: SegResult, soft: dict, soft_m: dict) -> SegResult:
             sc += score
         score = sc / 2.0
         mask = acc > thr * runs
+        maps[cls] = acc / runs
         if mask.any():
             inst.append(mask)
             boxes.append(np.mean(bxs, axis=0))
@@ -629,11 +713,13 @@ def _fuse_mirrored(res: SegResult, soft: dict, soft_m: dict) -> SegResult:
             scores.append(res.scores[k])
             classes.append(c)
     if not scores:
-        return _result(np.zeros((0, h0, w0), bool), np.zeros((0, 4)), np.zeros(0), np.zeros(0, np.int64),
-                       res.masks.shape[0], res.merge)
-    order = np.argsort(-np.asarray(scores), kind="stable")
-    return _result(np.stack(inst)[order], np.asarray(boxes, np.float64)[order], np.asarray(scores)[order],
-                   np.asarray(classes, np.int64)[order], res.masks.shape[0], res.merge)
+        out = _result(np.zeros((0, h0, w0), bool), np.zeros((0, 4)), np.zeros(0), np.zeros(0, np.int64),
+                      res.masks.shape[0], res.merge)
+    else:
+        order = np.argsort(-np.asarray(scores), kind="stable")
+        out = _result(np.stack(inst)[order], np.asarray(boxes, np.float64)[order], np.asarray(scores)[order],
+                      np.asarray(classes, np.int64)[order], res.masks.shape[0], res.merge)
+    return (out, maps) if probs else out
 
 
 def _result(inst: np.ndarray, boxes: np.ndarray, scores: np.ndarray, classes: np.ndarray, num_classes: int,
@@ -725,6 +811,7 @@ def load_predictor(
     zoom_conf: float = 0.05,
     flip_tta: bool = DEFAULT_FLIP_TTA,
     mask_threshold: float | Sequence[float] = DEFAULT_MASK_THRESHOLD,
+    refiner=None,
 ) -> Predictor:
     """Load trained weights into a :class:`Predictor`.
 
@@ -752,6 +839,8 @@ def load_predictor(
     mask_threshold : float or sequence of float
         Mask probability threshold, one or one per class (see :class:`Predictor`); default
         :data:`DEFAULT_MASK_THRESHOLD`.
+    refiner : path or EdgeRefiner, optional
+        Second-stage disc-edge refiner (:mod:`sunkit.seg.refine`) or its weights file; default none.
 
     Returns
     -------
@@ -779,6 +868,10 @@ def load_predictor(
     if zoom is None:
         zoom = float(_meta_get(meta, "zoom") or 0.0) > 0
     logger.info("loaded %s (imgsz %s, classes %s, zoom %s)", path, size, classes, zoom)
+    if refiner is not None and not isinstance(refiner, torch.nn.Module):
+        from sunkit.seg.refine import load_refiner
+
+        refiner = load_refiner(refiner, device=device)
     return Predictor(
         model,
         device=device,
@@ -792,6 +885,7 @@ def load_predictor(
         zoom_conf=zoom_conf,
         flip_tta=flip_tta,
         mask_threshold=mask_threshold,
+        refiner=refiner,
     )
 
 
@@ -818,6 +912,7 @@ def segment_samples(
     zoom: bool | None = None,
     flip_tta: bool = DEFAULT_FLIP_TTA,
     mask_threshold: float | Sequence[float] = DEFAULT_MASK_THRESHOLD,
+    refiner=None,
 ) -> Path:
     """Segment every capture of a manifest and write YOLO-seg predictions (``sunkit segment``).
 
@@ -850,6 +945,8 @@ def segment_samples(
         Two-pass prediction (:class:`Predictor`); default as the weights were trained.
     flip_tta, mask_threshold
         Test-time flip and mask probability thresholds (:class:`Predictor`).
+    refiner : path or EdgeRefiner, optional
+        Second-stage disc-edge refiner (:func:`load_predictor`).
 
     Returns
     -------
@@ -877,7 +974,7 @@ def segment_samples(
     if predictor is None:
         weights_used = Path(DEFAULT_WEIGHTS if weights is None else weights)
         predictor = load_predictor(weights_used, device=device, imgsz=imgsz, conf=conf, merge=merge, zoom=zoom,
-                                   flip_tta=flip_tta, mask_threshold=mask_threshold)
+                                   flip_tta=flip_tta, mask_threshold=mask_threshold, refiner=refiner)
     out.mkdir(parents=True, exist_ok=True)
     names = _label_names(df)
     labels_col: list[str] = []
@@ -919,6 +1016,7 @@ def segment_samples(
                 "zoom_conf": predictor.zoom_conf,
                 "flip_tta": predictor.flip_tta,
                 "mask_threshold": list(predictor.mask_threshold),
+                "refiner": None if predictor.refiner is None else getattr(predictor.refiner, "source", "in memory"),
                 "device": str(predictor.device),
             },
             weights=weights_used,
