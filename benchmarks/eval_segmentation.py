@@ -159,8 +159,9 @@ def main(argv: list[str] | None = None) -> dict:
                    help="per-class mask rule of segment (sunkit.seg.predict.MERGE_MODES)")
     p.add_argument("--refine-surface", action="store_true",
                    help="experimental: guided-filter refinement of the disc-surface masks in segment")
-    p.add_argument("--refiner", default=None, metavar="PT",
-                   help="second-stage disc-edge refiner weights (sunkit.seg.refine); default none")
+    p.add_argument("--refiner", default="auto", metavar="PT",
+                   help="second-stage disc-edge refiner (sunkit.seg.refine): a file, 'none', or 'auto' (default: "
+                        "the shipped one when it was trained on these weights)")
     p.add_argument("--model-card", default=None, metavar="MD",
                    help="also write a model card from the weights and this summary (benchmarks/write_model_card.py)")
     ns = p.parse_args(argv)
@@ -195,8 +196,7 @@ def main(argv: list[str] | None = None) -> dict:
     summary["zoom_conf"] = ns.zoom_conf
     tta = {"flip_tta": ns.flip_tta == "on", "mask_threshold": tuple(ns.mask_threshold)}
     summary.update(tta)
-    summary["refiner"] = ns.refiner
-    tta["refiner"] = ns.refiner
+    tta["refiner"] = None if ns.refiner.lower() == "none" else ns.refiner
     zoom = {"auto": None, "on": True, "off": False}[ns.zoom]
     refine = (0,) if ns.refine_surface else ()
     seg_pred: dict = {}
@@ -227,6 +227,7 @@ def main(argv: list[str] | None = None) -> dict:
         predictor = load_predictor(weights, device=ns.device, imgsz=imgsz, conf=ns.conf, zoom=zoom,
                                    merge=ns.merge, refine_classes=refine, zoom_conf=ns.zoom_conf, **tta)
         summary["zoom"] = predictor.zoom
+        summary["refiner"] = None if predictor.refiner is None else predictor.refiner.source
         t0 = time.perf_counter()
         seg_csv = segment_samples(samples, out / "segment", weights=weights, predictor=predictor, progress=True)
         summary["segment_s"] = round(time.perf_counter() - t0, 1)

@@ -113,6 +113,12 @@ def segment(
         typer.Option("--mask-threshold", help="Mask probability threshold; once for all classes, or twice "
                      "(disc_surface, disc_edge). Default: sunkit.seg.predict.DEFAULT_MASK_THRESHOLD."),
     ] = None,
+    refiner: Annotated[
+        str,
+        typer.Option("--refiner", help="Second-stage disc-edge refiner: a file from `python -m "
+                     "sunkit.seg.refine train`, 'none', or 'auto' (the shipped one, when it was trained on "
+                     "these weights)."),
+    ] = "auto",
     quiet: Quiet = False,
 ) -> None:
     """Segment disc surface and disc edge with the MBLA-YOLO model."""
@@ -120,7 +126,8 @@ def segment(
 
     thr = tuple(mask_threshold) if mask_threshold else DEFAULT_MASK_THRESHOLD
     path = segment_samples(samples_csv, out, weights=weights, conf=conf, zoom=zoom, progress=not quiet,
-                           flip_tta=DEFAULT_FLIP_TTA if flip_tta is None else flip_tta, mask_threshold=thr)
+                           flip_tta=DEFAULT_FLIP_TTA if flip_tta is None else flip_tta, mask_threshold=thr,
+                           refiner=None if refiner.lower() == "none" else refiner)
     typer.echo(f"wrote {path}")
 
 

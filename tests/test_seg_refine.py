@@ -158,3 +158,27 @@ def test_build_cache_on_the_demo_scenes_keeps_going_past_a_bad_row(tmp_path):
     for xi, yi in zip(d["x"][side], d["y"][side], strict=True):
         model, label = xi[4] > 153, yi[1] > 127  # the shipped model's edge against the labels
         assert label.any() and _iou(model, label) > 0.3
+
+
+def test_auto_refiner_only_with_the_weights_it_was_trained_on(tmp_path, monkeypatch):
+    import sunkit.seg.predict as predict
+    from sunkit.provenance import hash_file
+    from sunkit.seg.model import build_model
+    from sunkit.seg.weights import save_weights
+
+    w1, w2 = tmp_path / "w1.pt", tmp_path / "w2.pt"
+    for i, w in enumerate((w1, w2)):
+        torch.manual_seed(i)
+        save_weights(build_model("mbla-yolo", num_classes=2).state_dict(), w,
+                     meta={"variant": "mbla-yolo", "num_classes": 2, "class_names": ["disc_surface", "disc_edge"],
+                           "imgsz": 64, "classes": [0, 1], "zoom": 0.5})
+    ref = tmp_path / "edge-refiner.pt"
+    save_refiner(EdgeRefiner(width=4, size=32), ref, meta={"weights_sha256": hash_file(w1)})
+    monkeypatch.setattr(predict, "DEFAULT_REFINER", ref)
+    assert predict.load_predictor(w1).refiner.source == str(ref)
+    assert predict.load_predictor(w2).refiner is None  # trained on other weights: not used
+    assert predict.load_predictor(w1, refiner=None).refiner is None
+    assert predict.load_predictor(w1, zoom=False).refiner is None  # the refiner works on the zoom crop
+    assert predict.load_predictor(w2, refiner=ref).refiner is not None  # asked for explicitly
+    monkeypatch.setattr(predict, "DEFAULT_REFINER", tmp_path / "absent.pt")
+    assert predict.load_predictor(w1).refiner is None

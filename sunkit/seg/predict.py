@@ -55,6 +55,7 @@ from sunkit.seg.nms import non_max_suppression
 __all__ = [
     "DEFAULT_FLIP_TTA",
     "DEFAULT_MASK_THRESHOLD",
+    "DEFAULT_REFINER",
     "DEFAULT_WEIGHTS",
     "MERGE_MODES",
     "CropPrediction",
@@ -73,6 +74,9 @@ logger = logging.getLogger(__name__)
 
 #: The shipped weights (``sunkit/weights/mbla-yolo.pt``).
 DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "mbla-yolo.pt"
+#: The shipped second-stage edge refiner (:mod:`sunkit.seg.refine`), used by default only with the
+#: weights it was trained on (their SHA-256 is in its metadata); absent means no refiner.
+DEFAULT_REFINER = Path(__file__).resolve().parents[1] / "weights" / "edge-refiner.pt"
 MERGE_MODES = ("best", "union")
 #: Deployed test-time flip (:func:`load_predictor`, ``sunkit segment``, ``sunkit measure --masks model``).
 #: Chosen, with :data:`DEFAULT_MASK_THRESHOLD`, on held-out scenes (the ``train`` card's val split and
@@ -811,7 +815,7 @@ def load_predictor(
     zoom_conf: float = 0.05,
     flip_tta: bool = DEFAULT_FLIP_TTA,
     mask_threshold: float | Sequence[float] = DEFAULT_MASK_THRESHOLD,
-    refiner=None,
+    refiner="auto",
 ) -> Predictor:
     """Load trained weights into a :class:`Predictor`.
 
@@ -839,8 +843,10 @@ def load_predictor(
     mask_threshold : float or sequence of float
         Mask probability threshold, one or one per class (see :class:`Predictor`); default
         :data:`DEFAULT_MASK_THRESHOLD`.
-    refiner : path or EdgeRefiner, optional
-        Second-stage disc-edge refiner (:mod:`sunkit.seg.refine`) or its weights file; default none.
+    refiner : "auto", path, EdgeRefiner or None
+        Second-stage disc-edge refiner (:mod:`sunkit.seg.refine`) or its weights file. ``"auto"``
+        (default): :data:`DEFAULT_REFINER` when that file exists and was trained on these weights
+        (same SHA-256), else none. None: no refiner.
 
     Returns
     -------
@@ -868,7 +874,9 @@ def load_predictor(
     if zoom is None:
         zoom = float(_meta_get(meta, "zoom") or 0.0) > 0
     logger.info("loaded %s (imgsz %s, classes %s, zoom %s)", path, size, classes, zoom)
-    if refiner is not None and not isinstance(refiner, torch.nn.Module):
+    if isinstance(refiner, str) and refiner == "auto":
+        refiner = _matching_default_refiner(path, device) if zoom else None
+    elif refiner is not None and not isinstance(refiner, torch.nn.Module):
         from sunkit.seg.refine import load_refiner
 
         refiner = load_refiner(refiner, device=device)
@@ -887,6 +895,20 @@ def load_predictor(
         mask_threshold=mask_threshold,
         refiner=refiner,
     )
+
+
+def _matching_default_refiner(weights: Path, device: str):
+    """:data:`DEFAULT_REFINER` loaded, when it exists and records ``weights``'s SHA-256; else None."""
+    if not DEFAULT_REFINER.is_file():
+        return None
+    from sunkit.provenance import hash_file
+    from sunkit.seg.refine import load_refiner
+
+    ref = load_refiner(DEFAULT_REFINER, device=device)
+    if ref.meta.get("weights_sha256") != hash_file(weights):
+        logger.info("%s: not trained on %s; no refiner", DEFAULT_REFINER, weights)
+        return None
+    return ref
 
 
 def _label_names(df) -> list[str]:
@@ -912,7 +934,7 @@ def segment_samples(
     zoom: bool | None = None,
     flip_tta: bool = DEFAULT_FLIP_TTA,
     mask_threshold: float | Sequence[float] = DEFAULT_MASK_THRESHOLD,
-    refiner=None,
+    refiner="auto",
 ) -> Path:
     """Segment every capture of a manifest and write YOLO-seg predictions (``sunkit segment``).
 
@@ -945,8 +967,9 @@ def segment_samples(
         Two-pass prediction (:class:`Predictor`); default as the weights were trained.
     flip_tta, mask_threshold
         Test-time flip and mask probability thresholds (:class:`Predictor`).
-    refiner : path or EdgeRefiner, optional
-        Second-stage disc-edge refiner (:func:`load_predictor`).
+    refiner : "auto", path, EdgeRefiner or None
+        Second-stage disc-edge refiner (:func:`load_predictor`); default the shipped one when it
+        matches the weights.
 
     Returns
     -------
@@ -1016,7 +1039,7 @@ def segment_samples(
                 "zoom_conf": predictor.zoom_conf,
                 "flip_tta": predictor.flip_tta,
                 "mask_threshold": list(predictor.mask_threshold),
-                "refiner": None if predictor.refiner is None else getattr(predictor.refiner, "source", "in memory"),
+                "refiner": None if predictor.refiner is None else (predictor.refiner.source or "in memory"),
                 "device": str(predictor.device),
             },
             weights=weights_used,

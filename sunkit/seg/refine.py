@@ -90,6 +90,8 @@ class EdgeRefiner(nn.Module):
             raise ValidationError(f"threshold: expected a probability in (0, 1), got {threshold!r}")
         w = int(width)
         self.width, self.size, self.threshold = w, int(size), float(threshold)
+        self.meta: dict = {}  # training record (load_refiner fills it)
+        self.source: str | None = None  # the file it was loaded from
         self.stem = _block(5, w)
         self.down = nn.ModuleList([
             nn.Sequential(_block(w, 2 * w, stride=2), _block(2 * w, 2 * w)),
@@ -303,7 +305,7 @@ def build_cache(
         Manifest with a ``labels`` column (ground truth), on scenes the weights never trained on.
     out : path
         ``.npz`` written: ``x`` (N, 5, R, R) uint8 (value x 255), ``y`` (N, 2, R, R) uint8 coverage
-        x 255, ``plant_id``, ``view``, ``crop_px`` (N,) and ``weights``.
+        x 255, ``plant_id``, ``view``, ``crop_px`` (N,), ``weights`` and ``weights_sha256``.
     weights : path, optional
         Segmentation weights (default the shipped ones).
     size : int
@@ -357,8 +359,10 @@ def build_cache(
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.stem + ".tmp.npz")
+    from sunkit.provenance import hash_file
+
     np.savez(tmp, x=np.stack(xs), y=np.stack(ys), plant_id=np.array(pids), view=np.array(views),
-             crop_px=np.array(sides), weights=str(weights))
+             crop_px=np.array(sides), weights=str(weights), weights_sha256=hash_file(weights))
     os.replace(tmp, out)
     return out
 
@@ -428,6 +432,10 @@ def train_refiner(
         torch.set_num_threads(int(threads))
     caches = [cache] if isinstance(cache, str | os.PathLike) else list(cache)
     parts = [np.load(c) for c in caches]
+    shas = {str(p["weights_sha256"]) if "weights_sha256" in p.files else None for p in parts}
+    if len(shas) > 1:
+        raise ValidationError(f"caches {', '.join(map(str, caches))}: built with different segmentation weights")
+    weights_sha = shas.pop()
     x = np.concatenate([p["x"] for p in parts])
     y = np.concatenate([p["y"] for p in parts])
     pid = np.concatenate([[f"{i}:{v}" for v in p["plant_id"]] for i, p in enumerate(parts)])
@@ -487,7 +495,8 @@ def train_refiner(
     finally:
         if log_f:
             log_f.close()
-    save_refiner(model, out, meta={"caches": [str(c) for c in caches], "epochs": epochs, "batch": batch, "lr": lr,
+    save_refiner(model, out, meta={"caches": [str(c) for c in caches], "weights_sha256": weights_sha,
+                                   "epochs": epochs, "batch": batch, "lr": lr,
                                    "seed": seed, "train_examples": int(n), "val_examples": int(len(xv)),
                                    "last": rows[-1]})
     return rows[-1]
