@@ -213,6 +213,7 @@ def main(argv: list[str] | None = None) -> dict:
                                        refine_classes=refine, **tta)
         val_predictor.max_det = 30
         summary["zoom"] = val_predictor.zoom
+        summary["refiner"] = None if val_predictor.refiner is None else val_predictor.refiner.source
         t0 = time.perf_counter()
         seg_pred, by_view = validate_predictor(val_predictor, samples, progress=True, by="view")
         summary["segmentation_predictor_by_view"] = by_view

@@ -188,7 +188,8 @@ def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None =
         if segp:
             lines += [f"### Segmentation by the deployed predictor (zoom {summary.get('zoom')}, zoom_conf "
                       f"{summary.get('zoom_conf')}, flip {summary.get('flip_tta')}, mask thresholds "
-                      f"{summary.get('mask_threshold')}; conf 0.001, IoU 0.7, "
+                      f"{summary.get('mask_threshold')}, edge refiner "
+                      f"{'`' + _rel(summary['refiner']) + '`' if summary.get('refiner') else 'none'}; conf 0.001, IoU 0.7, "
                       "max 30 detections; masks at the original image resolution); the issue-6 mask targets are "
                       "read here", "",
                       "| class | box P | box R | box mAP50 | box mAP50-95 | mask P | mask R | mask mAP50 | mask mAP50-95 |",

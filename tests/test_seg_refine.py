@@ -182,3 +182,18 @@ def test_auto_refiner_only_with_the_weights_it_was_trained_on(tmp_path, monkeypa
     assert predict.load_predictor(w2, refiner=ref).refiner is not None  # asked for explicitly
     monkeypatch.setattr(predict, "DEFAULT_REFINER", tmp_path / "absent.pt")
     assert predict.load_predictor(w1).refiner is None
+
+
+def test_refiner_loss_by_hand():
+    from sunkit.seg.refine import _loss
+
+    t = torch.zeros(2, 1, 4, 4)
+    t[0, 0, :2] = 1.0  # 8 edge pixels in the first crop, none in the second
+    z = torch.zeros_like(t)  # p = 0.5 everywhere
+    bce = float(np.log(2))
+    batch = 1 - (2 * 0.5 * 8 + 1) / (0.5 * 32 + 8 + 1)
+    per_crop = ((1 - (2 * 0.5 * 8 + 1) / (0.5 * 16 + 8 + 1)) + (1 - 1 / (0.5 * 16 + 1))) / 2
+    assert float(_loss(z, t)) == pytest.approx(bce + 0.5 * batch, rel=1e-6)
+    assert float(_loss(z, t, dice="sample")) == pytest.approx(bce + 0.5 * per_crop, rel=1e-6)
+    with pytest.raises(ValidationError, match="dice"):
+        _loss(z, t, dice="bogus")

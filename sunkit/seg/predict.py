@@ -28,6 +28,12 @@ also segmented mirrored left-right and each class's best detection is fused with
 :data:`DEFAULT_FLIP_TTA` and :data:`DEFAULT_MASK_THRESHOLD` (edge at 0.6), were chosen on held-out
 scenes (``benchmarks/seg_tuning.md``).
 
+Edge refiner (``refiner``, :mod:`sunkit.seg.refine`; a sunkit addition): after the second pass, a
+small U-Net looks at the zoom crop and the model's mask probabilities and replaces the mask of the
+best disc-edge detection by its own. :func:`load_predictor` uses :data:`DEFAULT_REFINER` by default
+only with the weights it was trained on. :meth:`Predictor.predict_crop` returns the second pass with
+its probabilities, the refiner's training data.
+
 Class masks: :attr:`SegResult.masks` holds one mask per class. With ``merge="best"`` (default) it is
 the mask of the class's highest-confidence detection: the model is trained with all fragments of a
 class in a capture as ONE instance, so a second detection of the same class is a duplicate or a false

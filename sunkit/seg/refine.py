@@ -394,13 +394,22 @@ def _augment(x: torch.Tensor, y: torch.Tensor, gen: torch.Generator) -> tuple[to
     return torch.cat([rgb, p], 1), y
 
 
-def _loss(logit: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """BCE on the coverage plus a soft Dice term, ``[B, 1, R, R]`` each."""
+def _loss(logit: torch.Tensor, target: torch.Tensor, *, dice: str = "batch") -> torch.Tensor:
+    """BCE on the coverage plus a soft Dice term, ``[B, 1, R, R]`` each.
+
+    ``dice="batch"`` sums the Dice overlap over the whole batch, so that a crop without disc edge (or
+    with a sliver of a few pixels) is not rewarded for an empty prediction the way a per-crop Dice
+    (``dice="sample"``) rewards it.
+    """
     bce = F.binary_cross_entropy_with_logits(logit, target)
     p = torch.sigmoid(logit).flatten(1)
     t = target.flatten(1)
-    dice = 1 - (2 * (p * t).sum(1) + 1) / (p.sum(1) + t.sum(1) + 1)
-    return bce + 0.5 * dice.mean()
+    if dice == "sample":
+        d = 1 - (2 * (p * t).sum(1) + 1) / (p.sum(1) + t.sum(1) + 1)
+        return bce + 0.5 * d.mean()
+    if dice != "batch":
+        raise ValidationError(f"dice: expected 'batch' or 'sample', got {dice!r}")
+    return bce + 0.5 * (1 - (2 * (p * t).sum() + 1) / (p.sum() + t.sum() + 1))
 
 
 def train_refiner(
@@ -415,6 +424,7 @@ def train_refiner(
     seed: int = 0,
     threads: int | None = None,
     prior_threshold: float = 0.6,
+    dice: str = "batch",
     log: str | os.PathLike[str] | None = None,
 ) -> dict:
     """Train an :class:`EdgeRefiner` on caches from :func:`build_cache` (AdamW, cosine decay).
@@ -464,7 +474,7 @@ def train_refiner(
             for i in range(0, n, batch):
                 idx = order[i:i + batch]
                 xb, yb = _augment(xt[idx].float() / 255, yt[idx, EDGE:EDGE + 1].float() / 255, gen)
-                loss = _loss(model(xb), yb)
+                loss = _loss(model(xb), yb, dice=dice)
                 if not torch.isfinite(loss):
                     raise ModelError(f"refiner: non-finite loss at epoch {ep + 1}")
                 opt.zero_grad(set_to_none=True)
@@ -481,7 +491,7 @@ def train_refiner(
             row = {
                 "epoch": ep + 1,
                 "train_loss": tot / n,
-                "val_loss": float(_loss(lv, yv)) if len(xv) else float("nan"),
+                "val_loss": float(_loss(lv, yv, dice=dice)) if len(xv) else float("nan"),
                 "val_iou_model": float(_iou(xv[:, 4] > prior_threshold, tgt)[has].mean()) if has.any() else float("nan"),
                 "val_iou_refined": float(_iou(lv[:, 0] > 0, tgt)[has].mean()) if has.any() else float("nan"),
                 "epoch_s": time.perf_counter() - t0,
@@ -496,7 +506,7 @@ def train_refiner(
         if log_f:
             log_f.close()
     save_refiner(model, out, meta={"caches": [str(c) for c in caches], "weights_sha256": weights_sha,
-                                   "epochs": epochs, "batch": batch, "lr": lr,
+                                   "epochs": epochs, "batch": batch, "lr": lr, "width": width, "dice": dice,
                                    "seed": seed, "train_examples": int(n), "val_examples": int(len(xv)),
                                    "last": rows[-1]})
     return rows[-1]
@@ -519,6 +529,7 @@ def main(argv: list[str] | None = None) -> None:
     t.add_argument("--lr", type=float, default=2e-3)
     t.add_argument("--width", type=int, default=12)
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--dice", choices=("batch", "sample"), default="batch")
     t.add_argument("--threads", type=int)
     t.add_argument("--log")
     ns = p.parse_args(argv)
@@ -527,7 +538,7 @@ def main(argv: list[str] | None = None) -> None:
         print(build_cache(ns.samples_csv, ns.out, weights=ns.weights, size=ns.size, threads=ns.threads))
     else:
         print(json.dumps(train_refiner(ns.cache, ns.out, epochs=ns.epochs, batch=ns.batch, lr=ns.lr, width=ns.width,
-                                       seed=ns.seed, threads=ns.threads, log=ns.log)))
+                                       seed=ns.seed, threads=ns.threads, dice=ns.dice, log=ns.log)))
 
 
 if __name__ == "__main__":
