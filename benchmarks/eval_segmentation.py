@@ -162,6 +162,8 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--refiner", default="auto", metavar="PT",
                    help="second-stage disc-edge refiner (sunkit.seg.refine): a file, 'none', or 'auto' (default: "
                         "the shipped one when it was trained on these weights)")
+    p.add_argument("--refiner-threshold", type=float, default=None, metavar="P",
+                   help="probability threshold of the refiner (default: the one stored in its file)")
     p.add_argument("--model-card", default=None, metavar="MD",
                    help="also write a model card from the weights and this summary (benchmarks/write_model_card.py)")
     ns = p.parse_args(argv)
@@ -197,6 +199,14 @@ def main(argv: list[str] | None = None) -> dict:
     tta = {"flip_tta": ns.flip_tta == "on", "mask_threshold": tuple(ns.mask_threshold)}
     summary.update(tta)
     tta["refiner"] = None if ns.refiner.lower() == "none" else ns.refiner
+    if ns.refiner_threshold is not None:
+        if tta["refiner"] in (None, "auto"):
+            sys.exit("--refiner-threshold: needs --refiner FILE")
+        from sunkit.seg.refine import load_refiner
+
+        tta["refiner"] = load_refiner(ns.refiner, device=ns.device)
+        tta["refiner"].threshold = ns.refiner_threshold
+        summary["refiner_threshold"] = ns.refiner_threshold
     zoom = {"auto": None, "on": True, "off": False}[ns.zoom]
     refine = (0,) if ns.refine_surface else ()
     seg_pred: dict = {}
