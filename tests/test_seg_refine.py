@@ -197,3 +197,22 @@ def test_refiner_loss_by_hand():
     assert float(_loss(z, t, dice="sample")) == pytest.approx(bce + 0.5 * per_crop, rel=1e-6)
     with pytest.raises(ValidationError, match="dice"):
         _loss(z, t, dice="bogus")
+
+
+def test_refiner_tversky_weights_false_positives():
+    from sunkit.seg.refine import _loss
+
+    t = torch.zeros(1, 1, 4, 4)
+    t[0, 0, :2] = 1.0  # 8 positives, 8 negatives
+    z = torch.zeros_like(t)  # p = 0.5: TP 4, FP 4, FN 4
+    bce = float(np.log(2))
+    tversky = 1 - (4 + 0.5) / (4 + 0.75 * 4 + 0.25 * 4 + 0.5)
+    assert float(_loss(z, t, fp_weight=0.75)) == pytest.approx(bce + 0.5 * tversky, rel=1e-6)
+    # an over-reaching mask costs more than an equally wrong under-reaching one when FP weigh more
+    over, under = torch.full_like(t, -6.0), torch.full_like(t, -6.0)
+    over[0, 0, :3] = 6.0  # 8 TP + 4 FP
+    under[0, 0, :1] = 6.0  # 4 TP + 4 FN
+    assert float(_loss(over, t, fp_weight=0.75)) > float(_loss(under, t, fp_weight=0.75))
+    assert float(_loss(over, t, fp_weight=0.25)) < float(_loss(under, t, fp_weight=0.25))
+    with pytest.raises(ValidationError, match="fp_weight"):
+        _loss(z, t, fp_weight=1.0)

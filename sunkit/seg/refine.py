@@ -394,22 +394,30 @@ def _augment(x: torch.Tensor, y: torch.Tensor, gen: torch.Generator) -> tuple[to
     return torch.cat([rgb, p], 1), y
 
 
-def _loss(logit: torch.Tensor, target: torch.Tensor, *, dice: str = "batch") -> torch.Tensor:
-    """BCE on the coverage plus a soft Dice term, ``[B, 1, R, R]`` each.
+def _loss(logit: torch.Tensor, target: torch.Tensor, *, dice: str = "batch", fp_weight: float = 0.5) -> torch.Tensor:
+    """BCE on the coverage plus a soft Tversky term, ``[B, 1, R, R]`` each.
 
-    ``dice="batch"`` sums the Dice overlap over the whole batch, so that a crop without disc edge (or
-    with a sliver of a few pixels) is not rewarded for an empty prediction the way a per-crop Dice
+    The Tversky index is ``TP / (TP + a FP + (1 - a) FN)`` with ``a = fp_weight``; 0.5 is the Dice
+    overlap. A larger ``fp_weight`` asks for precision over recall: the band measurement tolerates
+    missing band (it skips sectors) but not band painted onto petals or the back of the head.
+    ``dice="batch"`` sums the overlap over the whole batch, so that a crop without disc edge (or with a
+    sliver of a few pixels) is not rewarded for an empty prediction the way a per-crop term
     (``dice="sample"``) rewards it.
     """
+    if not 0.0 < fp_weight < 1.0:
+        raise ValidationError(f"fp_weight: expected a value in (0, 1), got {fp_weight!r}")
     bce = F.binary_cross_entropy_with_logits(logit, target)
     p = torch.sigmoid(logit).flatten(1)
     t = target.flatten(1)
+    a, b = fp_weight, 1.0 - fp_weight
     if dice == "sample":
-        d = 1 - (2 * (p * t).sum(1) + 1) / (p.sum(1) + t.sum(1) + 1)
+        tp = (p * t).sum(1)
+        d = 1 - (tp + 0.5) / (tp + a * (p * (1 - t)).sum(1) + b * ((1 - p) * t).sum(1) + 0.5)
         return bce + 0.5 * d.mean()
     if dice != "batch":
         raise ValidationError(f"dice: expected 'batch' or 'sample', got {dice!r}")
-    return bce + 0.5 * (1 - (2 * (p * t).sum() + 1) / (p.sum() + t.sum() + 1))
+    tp = (p * t).sum()
+    return bce + 0.5 * (1 - (tp + 0.5) / (tp + a * (p * (1 - t)).sum() + b * ((1 - p) * t).sum() + 0.5))
 
 
 def train_refiner(
@@ -425,6 +433,7 @@ def train_refiner(
     threads: int | None = None,
     prior_threshold: float = 0.6,
     dice: str = "batch",
+    fp_weight: float = 0.5,
     log: str | os.PathLike[str] | None = None,
 ) -> dict:
     """Train an :class:`EdgeRefiner` on caches from :func:`build_cache` (AdamW, cosine decay).
@@ -474,7 +483,7 @@ def train_refiner(
             for i in range(0, n, batch):
                 idx = order[i:i + batch]
                 xb, yb = _augment(xt[idx].float() / 255, yt[idx, EDGE:EDGE + 1].float() / 255, gen)
-                loss = _loss(model(xb), yb, dice=dice)
+                loss = _loss(model(xb), yb, dice=dice, fp_weight=fp_weight)
                 if not torch.isfinite(loss):
                     raise ModelError(f"refiner: non-finite loss at epoch {ep + 1}")
                 opt.zero_grad(set_to_none=True)
@@ -491,7 +500,7 @@ def train_refiner(
             row = {
                 "epoch": ep + 1,
                 "train_loss": tot / n,
-                "val_loss": float(_loss(lv, yv, dice=dice)) if len(xv) else float("nan"),
+                "val_loss": float(_loss(lv, yv, dice=dice, fp_weight=fp_weight)) if len(xv) else float("nan"),
                 "val_iou_model": float(_iou(xv[:, 4] > prior_threshold, tgt)[has].mean()) if has.any() else float("nan"),
                 "val_iou_refined": float(_iou(lv[:, 0] > 0, tgt)[has].mean()) if has.any() else float("nan"),
                 "epoch_s": time.perf_counter() - t0,
@@ -507,6 +516,7 @@ def train_refiner(
             log_f.close()
     save_refiner(model, out, meta={"caches": [str(c) for c in caches], "weights_sha256": weights_sha,
                                    "epochs": epochs, "batch": batch, "lr": lr, "width": width, "dice": dice,
+                                   "fp_weight": fp_weight,
                                    "seed": seed, "train_examples": int(n), "val_examples": int(len(xv)),
                                    "last": rows[-1]})
     return rows[-1]
@@ -530,6 +540,7 @@ def main(argv: list[str] | None = None) -> None:
     t.add_argument("--width", type=int, default=12)
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--dice", choices=("batch", "sample"), default="batch")
+    t.add_argument("--fp-weight", type=float, default=0.5, help="Tversky weight of false positives (0.5: Dice)")
     t.add_argument("--threads", type=int)
     t.add_argument("--log")
     ns = p.parse_args(argv)
@@ -538,7 +549,8 @@ def main(argv: list[str] | None = None) -> None:
         print(build_cache(ns.samples_csv, ns.out, weights=ns.weights, size=ns.size, threads=ns.threads))
     else:
         print(json.dumps(train_refiner(ns.cache, ns.out, epochs=ns.epochs, batch=ns.batch, lr=ns.lr, width=ns.width,
-                                       seed=ns.seed, threads=ns.threads, dice=ns.dice, log=ns.log)))
+                                       seed=ns.seed, threads=ns.threads, dice=ns.dice,
+                                       fp_weight=ns.fp_weight, log=ns.log)))
 
 
 if __name__ == "__main__":
