@@ -1,8 +1,6 @@
 """sunkit.seg.refine: the second-stage disc-edge refiner, its place in the predictor, its training
 data and its training."""
 
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 import pytest
@@ -21,8 +19,6 @@ from sunkit.seg.refine import (
     save_refiner,
     train_refiner,
 )
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_predict_crop_probabilities_threshold_to_the_masks():
@@ -139,13 +135,14 @@ def test_train_refiner_learns_a_systematic_correction(tmp_path):
 
 
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="shipped weights not present")
-def test_build_cache_on_the_demo_scenes_keeps_going_past_a_bad_row(tmp_path):
-    demo = ROOT / "data" / "demo" / "samples.csv"
-    if not demo.is_file():
-        pytest.skip("demo dataset not built")
-    df = pd.read_csv(demo, dtype={"plant_id": str})
+def test_build_cache_on_synthetic_scenes_keeps_going_past_a_bad_row(tmp_path):
+    from sunkit.synth import generate_dataset
+
+    generate_dataset(tmp_path / "scenes", n_plants=2, seed=7, camera="d435", progress=False)
+    scenes = tmp_path / "scenes" / "samples.csv"
+    df = pd.read_csv(scenes, dtype={"plant_id": str})
     for col in ("color", "depth", "intrinsics", "labels"):
-        df[col] = [str((demo.parent / v).resolve()) for v in df[col]]
+        df[col] = [str((scenes.parent / v).resolve()) for v in df[col]]
     df = df.iloc[:4].copy()
     df.loc[df.index[0], "labels"] = str(tmp_path / "missing_labels.txt")
     df.to_csv(tmp_path / "samples.csv", index=False)
