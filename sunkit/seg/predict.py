@@ -543,9 +543,7 @@ class Predictor:
         SegResult
             Masks, boxes and scores in original image pixels.
         """
-        color = np.asarray(color)
-        if color.ndim != 3 or color.shape[2] != 3 or color.dtype != np.uint8:
-            raise ValidationError(f"color: expected (H, W, 3) uint8 RGB, got {color.shape} {color.dtype}")
+        color = _rgb(color)
         if not self.zoom:
             return self._segment(color)
         first = self._predict_once(color, conf=min(self.zoom_conf, self.conf))
@@ -576,9 +574,7 @@ class Predictor:
         CropPrediction or None
             None when the predictor does not zoom or the first pass finds no head.
         """
-        color = np.asarray(color)
-        if color.ndim != 3 or color.shape[2] != 3 or color.dtype != np.uint8:
-            raise ValidationError(f"color: expected (H, W, 3) uint8 RGB, got {color.shape} {color.dtype}")
+        color = _rgb(color)
         if not self.zoom:
             return None
         window = self.zoom_window(self._predict_once(color, conf=min(self.zoom_conf, self.conf)))
@@ -664,6 +660,14 @@ class Predictor:
             inst_np = np.zeros((0, h0, w0), dtype=bool)
         res = _result(inst_np, boxes_np, scores_np, cls_np, self.num_classes, self.merge)
         return (res, best_soft) if soft else res
+
+
+def _rgb(color) -> np.ndarray:
+    """``color`` as an array, checked to be (H, W, 3) uint8 RGB."""
+    color = np.asarray(color)
+    if color.ndim != 3 or color.shape[2] != 3 or color.dtype != np.uint8:
+        raise ValidationError(f"color: expected (H, W, 3) uint8 RGB, got {color.shape} {color.dtype}")
+    return color
 
 
 def _prob_maps(soft: dict, shape: tuple[int, int], classes: set[int]) -> dict[int, np.ndarray]:
