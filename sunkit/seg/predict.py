@@ -713,7 +713,8 @@ def _fuse_mirrored(res: SegResult, soft: dict, soft_m: dict, *, probs: bool = Fa
             sc += score
         score = sc / 2.0
         mask = acc > thr * runs
-        maps[cls] = acc / runs
+        if probs:
+            maps[cls] = acc / runs
         if mask.any():
             inst.append(mask)
             boxes.append(np.mean(bxs, axis=0))

@@ -18,6 +18,13 @@ the cleaner output the model gives on its training images. In :meth:`EdgeRefiner
 probability, resized back to the crop, replaces the mask of the best disc-edge detection (its
 score stays the model's). Everything else of the prediction is unchanged.
 
+Measured (``benchmarks/seg_tuning.md``, session 7): a refiner trained for overlap raises the
+benchmark card's disc-edge mask mAP50 from 0.418 to 0.555 but the end-to-end thickness MAPE from
+15.1 % to 19.1 %, because it adds band pixels at the outer boundary that the band measurement
+reads; one trained for precision (``fp_weight=0.75``) leaves the held-out thickness error about
+where it was. Neither passed the rule fixed in advance, so none is shipped (no
+:data:`sunkit.seg.predict.DEFAULT_REFINER` file) and the refiner is an opt-in.
+
 Command line::
 
     python -m sunkit.seg.refine cache SAMPLES_CSV --out CACHE.npz [--weights W] [--size 192]
@@ -344,6 +351,7 @@ def build_cache(
             continue
         cp = pred.predict_crop(color)
         if cp is None:
+            logger.info("row %s: no head found by the first pass; nothing to cache", r.row)
             continue
         side = cp.crop.shape[0]
         x0, y0 = cp.origin
