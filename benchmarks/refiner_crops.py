@@ -3,12 +3,13 @@
 Usage::
 
     .venv/bin/python benchmarks/refiner_crops.py REFINER.pt CACHE.npz [--thresholds 0.5 0.8] [--model-thresholds 0.6 0.7]
+        [--intersect P_MODEL P_REFINED ...]
 
 ``CACHE.npz`` comes from ``python -m sunkit.seg.refine cache`` on scenes the refiner did not train
 on. For every view, over the crops that show disc edge, the script prints the mean IoU against the
 labels, the share of crops with IoU above 0.5, and the median precision and recall, all on the
 ``R x R`` grid of the cache, for the model's edge probability and for the refined one at each
-threshold.
+threshold (and, with ``--intersect``, for pixels above a threshold of each).
 """
 
 from __future__ import annotations
@@ -41,6 +42,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("cache")
     p.add_argument("--thresholds", type=float, nargs="+", default=[0.5, 0.8])
     p.add_argument("--model-thresholds", type=float, nargs="+", default=[0.6, 0.7])
+    p.add_argument("--intersect", type=float, nargs=2, action="append", default=[], metavar=("P_MODEL", "P_REFINED"),
+                   help="also the pixels above both thresholds (model AND refined); repeatable")
     p.add_argument("--threads", type=int, default=2)
     ns = p.parse_args(argv)
     torch.set_num_threads(ns.threads)
@@ -58,6 +61,7 @@ def main(argv: list[str] | None = None) -> None:
         sel = (d["view"] == view) & label.reshape(len(label), -1).any(1)
         rows = [(f"model, threshold {t}", model[sel] > t) for t in ns.model_thresholds]
         rows += [(f"refined, threshold {t}", prob[sel] > t) for t in ns.thresholds]
+        rows += [(f"model > {a} and refined > {b}", (model[sel] > a) & (prob[sel] > b)) for a, b in ns.intersect]
         for name, m in rows:
             s = mask_stats(m, label[sel])
             print(f"| {view} | {name} | {int(sel.sum())} | {s['iou']:.3f} | {s['iou_gt_0.5']:.2f} | "
