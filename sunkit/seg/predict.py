@@ -562,18 +562,9 @@ class Predictor:
 
     @torch.inference_mode()
     def predict_crop(self, color: np.ndarray) -> CropPrediction | None:
-        """The zoom pass of :meth:`predict` before any refiner, with its mask probabilities.
-
-        Parameters
-        ----------
-        color : (H, W, 3) uint8
-            RGB image.
-
-        Returns
-        -------
-        CropPrediction or None
-            None when the predictor does not zoom or the first pass finds no head.
-        """
+        """The zoom pass of :meth:`predict` on ``color`` ((H, W, 3) uint8 RGB) before any refiner,
+        with its mask probabilities: a :class:`CropPrediction`, or None when the predictor does not
+        zoom or the first pass finds no head."""
         color = _rgb(color)
         if not self.zoom:
             return None
