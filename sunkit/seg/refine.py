@@ -279,18 +279,6 @@ def load_refiner(path: str | os.PathLike[str], *, device: str = "cpu") -> EdgeRe
 # ----------------------------------------------------------------------------- training data
 
 
-def _label_masks(labels_path: str, shape: tuple[int, int]) -> np.ndarray:
-    """(2, H, W) bool disc-surface and disc-edge label masks of one capture (fragments united)."""
-    from sunkit.io import merge_fragments, rasterize_polygons, read_labels
-
-    h, w = shape
-    out = np.zeros((2, h, w), bool)
-    for cls, frags in merge_fragments(read_labels(labels_path)).items():
-        if cls in (SURFACE, EDGE):
-            out[cls] = rasterize_polygons([f.polygon * [w, h] for f in frags], h, w)
-    return out
-
-
 def build_cache(
     samples_csv: str | os.PathLike[str],
     out: str | os.PathLike[str],
@@ -327,7 +315,8 @@ def build_cache(
     """
     from tqdm.auto import tqdm
 
-    from sunkit.io import read_color, read_samples
+    from sunkit.io import rasterize_labels, read_color, read_labels, read_samples
+    from sunkit.provenance import hash_file
     from sunkit.seg.letterbox import crop_square
     from sunkit.seg.predict import DEFAULT_WEIGHTS, load_predictor
 
@@ -345,7 +334,7 @@ def build_cache(
             continue
         try:
             color = read_color(r.color)
-            lab = _label_masks(r.labels, color.shape[:2])
+            lab = rasterize_labels(read_labels(r.labels, num_classes=2), *color.shape[:2], num_classes=2)
         except (DataFileError, LabelError) as e:
             logger.warning("row %s: skipped (%s)", r.row, e)
             continue
@@ -367,8 +356,6 @@ def build_cache(
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.stem + ".tmp.npz")
-    from sunkit.provenance import hash_file
-
     np.savez(tmp, x=np.stack(xs), y=np.stack(ys), plant_id=np.array(pids), view=np.array(views),
              crop_px=np.array(sides), weights=str(weights), weights_sha256=hash_file(weights))
     os.replace(tmp, out)
