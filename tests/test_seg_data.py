@@ -8,7 +8,7 @@ from seg_train_helpers import DISC_RGB, EDGE_RGB, make_dataset
 
 from sunkit.errors import ValidationError
 from sunkit.io import read_labels
-from sunkit.seg.augment import augment_hsv, fliplr, format_targets, mosaic4, random_affine
+from sunkit.seg.augment import AugmentConfig, augment_hsv, augment_photometric, fliplr, format_targets, mosaic4, random_affine
 from sunkit.seg.data import SegDataset, build_dataloader, collate
 
 
@@ -96,6 +96,36 @@ def test_augment_hsv_zero_gains_is_identity():
     img = np.random.default_rng(0).integers(0, 255, (8, 8, 3), dtype=np.uint8)
     out = augment_hsv(img, hgain=0, sgain=0, vgain=0, rng=np.random.default_rng(1))
     assert np.array_equal(out, img)
+
+
+def test_augment_photometric_zero_is_identity_and_draws_nothing():
+    img = np.random.default_rng(0).integers(0, 255, (8, 8, 3), dtype=np.uint8)
+    rng = np.random.default_rng(1)
+    out = augment_photometric(img, white_balance=0, blur=0, noise=0, rng=rng)
+    assert out is img
+    assert rng.random() == np.random.default_rng(1).random()  # older recipes replay the same draws
+
+
+def test_augment_photometric_casts_blurs_and_adds_noise():
+    img = np.full((32, 32, 3), 100, np.uint8)
+    img[:, 16:] = 200
+    cast = augment_photometric(img, white_balance=0.3, blur=0, noise=0, rng=np.random.default_rng(2))
+    r, g, b = (cast[..., c].astype(float) / img[..., c] for c in range(3))
+    assert np.allclose(g, 1.0)
+    assert np.log(r).mean() == pytest.approx(-np.log(b).mean(), abs=0.02)  # red and blue move oppositely
+    assert 0.0 < abs(np.log(r).mean()) <= 0.3 + 0.01
+    blurred = augment_photometric(img, white_balance=0, blur=1.0, noise=0, rng=np.random.default_rng(3))
+    assert 100 < blurred[0, 15, 0] < 200 and blurred[0, 0, 0] == 100  # the step is softened, flats kept
+    noisy = augment_photometric(img, white_balance=0, blur=0, noise=20, rng=np.random.default_rng(4))
+    assert noisy.dtype == np.uint8 and 0 < np.abs(noisy.astype(int) - img).mean() < 20
+
+
+def test_dataset_applies_the_photometric_shift_only_when_configured(samples):
+    plain = SegDataset(samples, imgsz=64, augment=True, hyp=AugmentConfig(mosaic=0.0))
+    shifted = SegDataset(samples, imgsz=64, augment=True, hyp=AugmentConfig(mosaic=0.0, noise=30.0))
+    a, b = plain[0], shifted[0]
+    assert np.array_equal(a["masks"], b["masks"])  # the geometry is drawn before, and is the same
+    assert not np.array_equal(a["img"], b["img"])
 
 
 def test_collate_indexes_instances_by_image(samples):

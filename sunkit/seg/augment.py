@@ -26,6 +26,7 @@ __all__ = [
     "zoom_sample",
     "random_affine",
     "augment_hsv",
+    "augment_photometric",
     "fliplr",
     "mask_box",
     "format_targets",
@@ -61,6 +62,10 @@ class AugmentConfig:
     zoom_jitter : float
         Shift of the crop centre from the head box centre, a fraction of the crop side drawn from
         ``U(-zoom_jitter, zoom_jitter)`` on each axis.
+    white_balance, blur, noise : float
+        Photometric shifts beyond the HSV jitter (:func:`augment_photometric`): a colour cast, a
+        defocus and sensor noise, for cameras and light that do not look like the generator's.
+        All 0 (default) is the reference pipeline.
     """
 
     mosaic: float = 1.0
@@ -74,6 +79,9 @@ class AugmentConfig:
     zoom_min: float = 1.05
     zoom_max: float = 1.9
     zoom_jitter: float = 0.1
+    white_balance: float = 0.0
+    blur: float = 0.0
+    noise: float = 0.0
 
 
 def mosaic4(
@@ -325,6 +333,44 @@ def augment_hsv(
     lut_val = np.clip(x * (1 + r[2]), 0, 255).astype(np.uint8)
     hsv = cv2.merge((cv2.LUT(hue, lut_hue), cv2.LUT(sat, lut_sat), cv2.LUT(val, lut_val)))
     return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
+
+
+def augment_photometric(
+    img: np.ndarray, *, white_balance: float, blur: float, noise: float, rng: np.random.Generator
+) -> np.ndarray:
+    """Random colour cast, defocus and sensor noise of an RGB image (new array; the masks do not move).
+
+    - colour cast: the red and blue channels are multiplied by ``exp(+-w)`` and ``exp(-+w)`` with
+      ``w ~ U(0, white_balance)`` (a warmer or colder light than the generator's);
+    - defocus: with probability ``blur``, a Gaussian blur of sigma ``U(0.3, 1.5)`` pixels;
+    - noise: additive Gaussian noise of sigma ``U(0, noise)`` grey levels.
+
+    Parameters
+    ----------
+    img : (H, W, 3) uint8 RGB
+    white_balance : float
+        Largest log gain of the colour cast (0: none).
+    blur : float
+        Probability of the blur, in [0, 1].
+    noise : float
+        Largest noise sigma, 8-bit grey levels (0: none).
+    rng : numpy Generator
+
+    Returns
+    -------
+    (H, W, 3) uint8 RGB
+    """
+    if not (white_balance or blur or noise):
+        return img
+    f = img.astype(np.float32)
+    if white_balance:
+        w = rng.uniform(0.0, white_balance) * (1.0 if rng.random() < 0.5 else -1.0)
+        f = f * np.array([np.exp(w), 1.0, np.exp(-w)], np.float32)
+    if blur and rng.random() < blur:
+        f = cv2.GaussianBlur(f, (0, 0), float(rng.uniform(0.3, 1.5)))
+    if noise:
+        f = f + rng.normal(0.0, rng.uniform(0.0, noise), f.shape).astype(np.float32)
+    return np.clip(np.round(f), 0, 255).astype(np.uint8)
 
 
 def fliplr(img: np.ndarray, masks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -28,6 +28,7 @@ from sunkit.io import merge_fragments, rasterize_polygons, read_color, read_labe
 from sunkit.seg.augment import (
     AugmentConfig,
     augment_hsv,
+    augment_photometric,
     fliplr,
     format_targets,
     letterbox_sample,
@@ -191,6 +192,8 @@ class SegDataset(Dataset):
             img = augment_hsv(img, hgain=hyp.hsv_h, sgain=hyp.hsv_s, vgain=hyp.hsv_v, rng=rng)
             if rng.random() < hyp.fliplr:
                 img, masks = fliplr(img, masks)
+            # last, so a recipe without it draws exactly what it drew before
+            img = augment_photometric(img, white_balance=hyp.white_balance, blur=hyp.blur, noise=hyp.noise, rng=rng)
         out = format_targets(img, cls, masks, mask_ratio=self.mask_ratio)
         out["im_file"] = self.color_files[index]
         return out

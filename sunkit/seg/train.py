@@ -105,6 +105,8 @@ class TrainConfig:
         Head-centred zoom crops for a two-pass predictor (:class:`sunkit.seg.augment.AugmentConfig`);
         weights trained with ``zoom > 0`` make :func:`sunkit.seg.predict.load_predictor` default to
         the two-pass (zoom) prediction.
+    white_balance, blur, noise : float
+        Photometric shifts (:func:`sunkit.seg.augment.augment_photometric`); 0 is the reference.
     amp : bool
         Mixed precision; only ever used on CUDA.
     threads : int
@@ -172,6 +174,9 @@ class TrainConfig:
     zoom_min: float = 1.05
     zoom_max: float = 1.9
     zoom_jitter: float = 0.1
+    white_balance: float = 0.0
+    blur: float = 0.0
+    noise: float = 0.0
     amp: bool = True
     threads: int = 2
     cache: bool = True
