@@ -8,7 +8,15 @@ from seg_train_helpers import DISC_RGB, EDGE_RGB, make_dataset
 
 from sunkit.errors import ValidationError
 from sunkit.io import read_labels
-from sunkit.seg.augment import AugmentConfig, augment_hsv, augment_photometric, fliplr, format_targets, mosaic4, random_affine
+from sunkit.seg.augment import (
+    AugmentConfig,
+    augment_hsv,
+    augment_photometric,
+    fliplr,
+    format_targets,
+    mosaic4,
+    random_affine,
+)
 from sunkit.seg.data import SegDataset, build_dataloader, collate
 
 
