@@ -37,7 +37,7 @@ blur: 0.3
 noise: 6.0
 seed: 8
 device: cpu
-threads: 2
+threads: 1
 workers: 1
 cache: true
 val: true
