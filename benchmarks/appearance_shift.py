@@ -18,12 +18,14 @@ Then score it exactly like the original, e.g. (the tuning set; never the benchma
     .venv/bin/python benchmarks/eval_segmentation.py runs/shift_hue20 --out runs/tune_hue20 --e2e-only --no-oracle
 
 The copy's ``samples.csv`` points at the new colour images and at the original depth, intrinsics and
-label files; ``truth.csv`` and ``measurements.csv`` are copied.
+label files; ``truth.csv`` and ``measurements.csv`` are copied; ``shift.json`` names the shift, its
+amount, the seed and the source folder (``benchmarks/write_model_card.py --shifts`` reads it).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 import sys
 from pathlib import Path
@@ -103,6 +105,8 @@ def main(argv: list[str] | None = None) -> Path:
     for name in ("truth.csv", "measurements.csv"):
         if (data / name).exists():
             shutil.copy(data / name, out / name)
+    (out / "shift.json").write_text(json.dumps({"shift": ns.shift, "amount": ns.amount, "seed": ns.seed,
+                                                "source": str(data.resolve())}, indent=2) + "\n")
     print(f"{len(df)} colour images ({ns.shift} {ns.amount:g}) -> {out}")
     return out
 

@@ -93,7 +93,8 @@ def _ceiling_lines(ceilings: list[dict]) -> list[str]:
     return lines + [""]
 
 
-def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None = None) -> str:
+def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None = None,
+               shifts: list[dict] | None = None) -> str:
     from sunkit.seg.weights import read_weights_meta
 
     meta = read_weights_meta(weights)
@@ -241,9 +242,36 @@ def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None =
             lines.append("")
     if ceiling:
         lines += _ceiling_lines(ceiling)
+    if shifts:
+        lines += _shift_lines(summary, shifts)
     lines += ["## Limits", "- Trained and evaluated on procedurally generated scenes (sunkit.synth); real captures",
               "  from other cameras, lighting, backgrounds and petal shapes may score lower.", ""]
     return "\n".join(lines)
+
+
+def _shift_of(summary: dict) -> dict | None:
+    """The ``shift.json`` that ``appearance_shift.py`` wrote beside the evaluated data (None if absent)."""
+    f = Path(str(summary.get("data", ""))) / "shift.json"
+    return json.loads(f.read_text()) if f.is_file() else None
+
+
+def _shift_lines(summary: dict | None, shifts: list[dict]) -> list[str]:
+    """Table of end-to-end runs on copies of the data with another look (``appearance_shift.py``)."""
+    lines = ["### Other looks (the same scenes, only the colour images changed)", "",
+             "Each row: `python benchmarks/appearance_shift.py DATA COPY --shift KIND --amount A`, then "
+             "`eval_segmentation.py COPY --e2e-only --no-oracle`; vs truth, deployed settings.", "",
+             "| colour images | diameter MAPE % | thickness MAPE % | plants with thickness | side edge IoU |",
+             "|---|---|---|---|---|"]
+    rows = ([("original", summary)] if summary and "model" in summary else [])
+    for s in shifts:
+        sh = _shift_of(s)
+        rows.append((f"{sh['shift']} {sh['amount']:g}" if sh else _rel(s.get("data", "?")), s))
+    for name, s in rows:
+        t = s.get("model", {}).get("vs_truth", {})
+        iou = (s.get("full_res_iou") or {}).get("disc_edge_side", {}).get("mean_iou")
+        lines.append(f"| {name} | {_fmt(t.get('diameter_mape'), 2)} | {_fmt(t.get('thickness_mape'), 2)} | "
+                     f"{_fmt(t.get('thickness_n'), 0)} | {_fmt(iou, 3)} |")
+    return lines + [""]
 
 
 def main(argv: list[str] | None = None) -> Path:
@@ -252,12 +280,15 @@ def main(argv: list[str] | None = None) -> Path:
     p.add_argument("--summary", default=str(ROOT / "runs" / "eval_segmentation" / "summary.json"))
     p.add_argument("--out", default=str(ROOT / "sunkit" / "weights" / "MODEL_CARD.md"))
     p.add_argument("--ceiling", nargs="+", default=None, help="summary.json file(s) of benchmarks/seg_resolution_ceiling.py")
+    p.add_argument("--shifts", nargs="+", default=None,
+                   help="summary.json file(s) of eval_segmentation.py on appearance_shift.py copies")
     ns = p.parse_args(argv)
     summary_path = Path(ns.summary)
     summary = json.loads(summary_path.read_text()) if summary_path.is_file() else None
     ceiling = [json.loads(Path(c).read_text()) for c in ns.ceiling] if ns.ceiling else None
+    shifts = [json.loads(Path(c).read_text()) for c in ns.shifts] if ns.shifts else None
     out = Path(ns.out)
-    out.write_text(build_card(Path(ns.weights).resolve(), summary, ceiling))
+    out.write_text(build_card(Path(ns.weights).resolve(), summary, ceiling, shifts))
     print(f"wrote {out}")
     return out
 
