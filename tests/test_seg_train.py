@@ -122,6 +122,10 @@ def test_train_config_replace_validates_the_new_value():
     assert cfg.replace(epochs=3).epochs == 3 and cfg.epochs == 100
     with pytest.raises(ValidationError, match="imgsz"):
         cfg.replace(imgsz=100)
+    with pytest.raises(ValidationError, match="field blur expected a probability"):
+        cfg.replace(blur=1.5)
+    with pytest.raises(ValidationError, match="field noise expected a number >= 0"):
+        cfg.replace(noise=-1.0)
 
 
 def test_train_init_weights_starts_from_the_given_weights(samples, tmp_path):

@@ -338,7 +338,7 @@ def augment_hsv(
 def augment_photometric(
     img: np.ndarray, *, white_balance: float, blur: float, noise: float, rng: np.random.Generator
 ) -> np.ndarray:
-    """Random colour cast, defocus and sensor noise of an RGB image (new array; the masks do not move).
+    """Random colour cast, defocus and sensor noise of an RGB image (the masks do not move).
 
     - colour cast: the red and blue channels are multiplied by ``exp(+-w)`` and ``exp(-+w)`` with
       ``w ~ U(0, white_balance)`` (a warmer or colder light than the generator's);
@@ -359,6 +359,7 @@ def augment_photometric(
     Returns
     -------
     (H, W, 3) uint8 RGB
+        A new array; ``img`` itself when all three are 0 (no random numbers are drawn then).
     """
     if not (white_balance or blur or noise):
         return img

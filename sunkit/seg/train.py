@@ -269,6 +269,11 @@ class TrainConfig:
             raise bad("zoom_min", "a positive number <= zoom_max")
         if not 0.0 <= self.zoom_jitter < 0.5:
             raise bad("zoom_jitter", "a fraction in [0, 0.5)")
+        if not 0.0 <= self.blur <= 1.0:
+            raise bad("blur", "a probability in [0, 1]")
+        for name in ("white_balance", "noise"):
+            if not getattr(self, name) >= 0.0:
+                raise bad(name, "a number >= 0")
 
 
 # ---------------------------------------------------------------------------------------------- pieces
