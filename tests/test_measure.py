@@ -372,3 +372,46 @@ def test_measure_thickness_reports_points_on_both_boundary_planes(monkeypatch):
 def test_measure_config_rejects_negative_min_curve_points():
     with pytest.raises(ValidationError, match="min_curve_points"):
         MeasureConfig(min_curve_points=-1)
+
+
+def _occluded_front(leaf_depth: int):
+    """The 200 mm front disc at 600 mm with a leaf in front of its left 30 % (depth ``leaf_depth``, 0 = none)."""
+    cap, masks = _front()
+    depth = cap.depth.copy()
+    depth[depth == 0] = 1500  # a background behind the head
+    xs = np.nonzero(masks[0].any(0))[0]
+    cut = int(xs.min() + 0.3 * (xs.max() - xs.min()))
+    leaf = np.zeros_like(masks[0])
+    leaf[:, : cut + 1] = True
+    leaf &= np.abs(np.arange(depth.shape[0]) - depth.shape[0] / 2)[:, None] < 90
+    depth[leaf] = leaf_depth
+    masks = masks.copy()
+    masks[0] &= ~leaf
+    return Capture(cap.color, depth, cap.intrinsics, plant_id="t", view=None), masks
+
+
+def test_outline_occlusion_counts_a_nearer_surface_and_not_a_missing_depth():
+    from sunkit.measure.view import outline_occlusion, region_boundary_px
+
+    for leaf_depth, hidden_range, unknown_range in ((400, (0.15, 0.6), (0.0, 0.05)), (0, (0.0, 0.0), (0.15, 0.6))):
+        cap, masks = _occluded_front(leaf_depth)
+        uv = region_boundary_px(masks[0])
+        hidden, unknown = outline_occlusion(cap.depth.astype(float), masks[0], uv, np.full(len(uv), 600.0),
+                                            margin_mm=30.0)
+        assert hidden_range[0] <= hidden <= hidden_range[1], leaf_depth
+        assert unknown_range[0] <= unknown <= unknown_range[1], leaf_depth
+    cap, masks = _front()
+    uv = region_boundary_px(masks[0])
+    assert outline_occlusion(cap.depth.astype(float), masks[0], uv, np.full(len(uv), 600.0), margin_mm=30.0)[0] == 0.0
+
+
+def test_front_view_hidden_by_a_leaf_is_flagged():
+    cap, masks = _occluded_front(400)
+    vm = measure_view(cap, masks, view="front")
+    assert vm.status == "ok" and "outline_occluded" in vm.flags.split(";")
+    assert abs(vm.diameter_mm - 200.0) > 2.0  # part of the outline is the leaf's edge
+    clear = measure_view(*_occluded_front(0), view="front")  # a leaf with no depth: cannot be told from a sky
+    assert "outline_occluded" not in clear.flags.split(";")
+    assert clear.diameter_mm == pytest.approx(vm.diameter_mm, rel=1e-9)  # the flag changes no number
+    with pytest.raises(ValidationError, match="max_hidden_outline"):
+        MeasureConfig(max_hidden_outline=0.0)

@@ -120,6 +120,16 @@ class MeasureConfig:
         When the head axis comes from the band alone (no disc surface visible), the band's fitted
         diameter over its silhouette width must lie in this range, else the view fails
         (``band_axis_inconsistent``): a wrong axis spoils both.
+    occluder_margin_mm : float
+        A front view's disc outline point is *hidden* when a depth just outside it (3 or 6 px along
+        the direction from the mask's centre) is nearer than the disc surface there by more than
+        this: a leaf or a stem in front.
+    max_hidden_outline : float
+        When at least this share of the front outline is hidden, the view gets the flag
+        ``outline_occluded``: part of its outline may be the occluder's edge. The flag warns and
+        changes no number (``benchmarks/measure_results.md``: taking the side view's diameter
+        instead helped on some plants and hurt on others). Outline points with no depth beside them
+        do not count (a sky beyond the sensor's range has none either).
     band_radius_refit_ratio : float
         With the disc-normal axis, a band whose fitted diameter exceeds this multiple of its
         silhouette width (a short band fitted too flat) is refitted with the silhouette radius; the
@@ -158,6 +168,8 @@ class MeasureConfig:
     diameter_range_mm: tuple[float, float] = (50.0, 400.0)
     thickness_range_mm: tuple[float, float] = (3.0, 100.0)
     max_thickness_ratio: float = 0.6
+    occluder_margin_mm: float = 30.0
+    max_hidden_outline: float = 0.1
     band_radius_consistency: tuple[float, float] = (0.6, 1.6)
     band_radius_refit_ratio: float = 1.2
 
@@ -178,6 +190,12 @@ class MeasureConfig:
             raise ValidationError(f"MeasureConfig.axis_search_points: expected >= 0, got {self.axis_search_points}")
         if self.min_curve_points < 0:
             raise ValidationError(f"MeasureConfig.min_curve_points: expected >= 0, got {self.min_curve_points}")
+        if self.occluder_margin_mm <= 0:
+            raise ValidationError(f"MeasureConfig.occluder_margin_mm: expected > 0, got {self.occluder_margin_mm}")
+        if not 0.0 < self.max_hidden_outline <= 1.0:
+            raise ValidationError(
+                f"MeasureConfig.max_hidden_outline: expected a fraction in (0, 1], got {self.max_hidden_outline}"
+            )
         if self.sector_deg <= 0 or self.erode_px < 0 or self.min_points < 3:
             raise ValidationError("MeasureConfig: sector_deg must be > 0, erode_px >= 0, min_points >= 3")
 

@@ -341,6 +341,55 @@ def _plausibility(run: _Run, diameter: float, thickness: float) -> None:
         raise MeasurementError("implausible size: " + "; ".join(why))
 
 
+def outline_occlusion(
+    depth_mm: np.ndarray, mask: np.ndarray, uv: np.ndarray, z_mm: np.ndarray, *, margin_mm: float,
+    steps_px: tuple[float, ...] = (3.0, 6.0),
+) -> tuple[float, float]:
+    """Shares of a region's outline that a nearer surface hides, and that have no depth beside them.
+
+    For each outline point the depth is read ``steps_px`` outside it, along the direction from the
+    mask's centroid through the point (pixels inside the mask are skipped). The point is *hidden*
+    when one of those depths is nearer than the region's own depth there by more than
+    ``margin_mm`` (a leaf or a stem in front of the disc), and *unknown* when none of them is a
+    valid depth (an occluder nearer than the sensor's range, or a depth hole).
+
+    Parameters
+    ----------
+    depth_mm : (H, W) float
+        Depth image, mm (0 or NaN = no depth).
+    mask : (H, W) bool
+        The region, in the same frame.
+    uv : (K, 2) float
+        Outline points (u, v), pixels in the same frame.
+    z_mm : (K,) float
+        The region's depth (camera z) at each outline point, mm.
+    margin_mm : float
+        How much nearer an occluder must be.
+
+    Returns
+    -------
+    hidden, unknown : float
+        Fractions of the K points, in [0, 1] (0, 0 for an empty outline).
+    """
+    if len(uv) == 0 or not mask.any():
+        return 0.0, 0.0
+    h, w = depth_mm.shape
+    ys, xs = np.nonzero(mask)
+    d = np.asarray(uv, np.float64) - (xs.mean(), ys.mean())
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+    hidden = np.zeros(len(uv), bool)
+    unknown = np.ones(len(uv), bool)
+    for step in steps_px:
+        q = np.rint(uv + step * d).astype(np.int64)
+        q[:, 0] = q[:, 0].clip(0, w - 1)
+        q[:, 1] = q[:, 1].clip(0, h - 1)
+        z_out = depth_mm[q[:, 1], q[:, 0]]
+        ok = np.isfinite(z_out) & (z_out > 0) & ~mask[q[:, 1], q[:, 0]]
+        unknown &= ~ok
+        hidden |= ok & (z_out < np.asarray(z_mm) - margin_mm)
+    return float(hidden.mean()), float(unknown.mean())
+
+
 def _measure_front(run: _Run) -> dict:
     cfg = run.cfg
     S = run.masks[SURFACE]
@@ -357,6 +406,9 @@ def _measure_front(run: _Run) -> dict:
         uv = run.boundary(S, SURFACE)
         bnd, hit = surf.intersect_rays(pixel_rays(uv, run.intr))
         bnd = bnd[hit]
+        hidden, _ = outline_occlusion(run.depth, S, uv[hit], bnd[:, 2], margin_mm=cfg.occluder_margin_mm)
+        if hidden >= cfg.max_hidden_outline:
+            run.flag("outline_occluded")
     else:  # plain: the outermost measured points
         ring = inl & ~cv2.erode(inl.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
         bnd = back_project(run.depth, ring, run.intr)
