@@ -6,6 +6,7 @@ Usage::
     .venv/bin/python benchmarks/write_model_card.py --weights sunkit/weights/mbla-yolo.pt \\
         --summary runs/eval_segmentation/summary.json [--out sunkit/weights/MODEL_CARD.md]
         [--ceiling runs/seg_resolution_ceiling/summary.json runs/seg_resolution_ceiling_zoom/summary.json]
+        [--shifts runs/bm_shift_KIND/summary.json ...]   # eval_segmentation.py on appearance_shift.py copies
 
 Every number in the card comes from the weights file's metadata (written by the trainer), from the
 file itself (size, SHA-256) or from ``summary.json`` (written by ``eval_segmentation.py``), and the card
@@ -245,7 +246,12 @@ def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None =
     if shifts:
         lines += _shift_lines(summary, shifts)
     lines += ["## Limits", "- Trained and evaluated on procedurally generated scenes (sunkit.synth); real captures",
-              "  from other cameras, lighting, backgrounds and petal shapes may score lower.", ""]
+              "  from other cameras, lighting, backgrounds and petal shapes may score lower."]
+    if shifts:
+        lines += ["- Even simple changes of the colour images cost accuracy (\"Other looks\" above); a fine-tune",
+                  "  with stronger colour, blur and noise augmentation made the masks and the diameter more robust",
+                  "  but not the thickness, and is not shipped (`benchmarks/seg_tuning.md`, session 8)."]
+    lines.append("")
     return "\n".join(lines)
 
 
