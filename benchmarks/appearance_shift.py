@@ -7,7 +7,7 @@ drawn per image from the seed:
 
 - ``hue``: every pixel's hue turned by +-``amount`` degrees (sign drawn per image);
 - ``white_balance``: the R and B gains multiplied by exp(+-``amount``) (a warmer or colder light);
-- ``blur``: a Gaussian blur of ``amount`` pixels (sigma; defocus, motion);
+- ``blur``: a Gaussian blur of ``amount`` pixels (sigma; a defocus);
 - ``noise``: Gaussian sensor noise of ``amount`` grey levels (sigma, 8-bit);
 - ``jpeg``: JPEG compression at quality ``amount``;
 - ``gamma``: gamma exp(+-``amount``) (another tone curve).

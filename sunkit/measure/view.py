@@ -55,7 +55,7 @@ from sunkit.measure.thickness import (
 )
 from sunkit.measure.tilt import disc_tilt
 
-__all__ = ["measure_view", "region_boundary_px", "drop_stray_fragments"]
+__all__ = ["measure_view", "region_boundary_px", "drop_stray_fragments", "outline_occlusion"]
 
 log = logging.getLogger(__name__)
 
