@@ -64,7 +64,11 @@ def _subset(data: Path, out: Path, limit: int | None) -> Path:
 
 
 def _full_res_iou(pred_csv: Path, gt_csv: Path) -> dict:
-    """Mean IoU per class and view of the written prediction polygons vs the GT labels, at full resolution."""
+    """IoU per class and view of the written prediction polygons vs the GT labels, at full resolution.
+
+    Per ``{class}_{view}``: mean and min IoU, ``share_iou50`` (the share of captures at IoU >= 0.5, where
+    a mask counts as found for mAP50) and the number of captures with that class in their labels.
+    """
     import numpy as np
 
     from sunkit.io import CLASS_NAMES, rasterize_labels, read_intrinsics, read_labels, read_samples
@@ -83,7 +87,8 @@ def _full_res_iou(pred_csv: Path, gt_csv: Path) -> dict:
             if g[c].any():
                 iou = float((g[c] & q[c]).sum() / (g[c] | q[c]).sum())
                 ious.setdefault(f"{name}_{r.view}", []).append(iou)
-    return {k: {"mean_iou": float(np.mean(v)), "min_iou": float(np.min(v)), "n": len(v)} for k, v in sorted(ious.items())}
+    return {k: {"mean_iou": float(np.mean(v)), "min_iou": float(np.min(v)),
+                "share_iou50": float(np.mean(np.asarray(v) >= 0.5)), "n": len(v)} for k, v in sorted(ious.items())}
 
 
 def _mape(metrics_csv: Path) -> dict:
