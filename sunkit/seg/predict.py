@@ -596,11 +596,12 @@ class Predictor:
         low = min(self.conf, self.zoom_conf)  # a class one run finds weakly still adds its score
         res, soft = self._predict_once(color, conf=low, soft=True)
         _, soft_m = self._predict_once(np.ascontiguousarray(color[:, ::-1]), conf=low, soft=True)
+        if not probs:
+            return _above(_fuse_mirrored(res, soft, soft_m), self.conf)
         fused, maps = _fuse_mirrored(res, soft, soft_m, probs=True)
         out = _above(fused, self.conf)
-        if not probs:
-            return out
-        return out, {c: m for c, m in maps.items() if c in set(out.classes.tolist())}
+        kept = set(out.classes.tolist())
+        return out, {c: m for c, m in maps.items() if c in kept}
 
     def _predict_once(self, color: np.ndarray, conf: float | None = None, *, soft: bool = False):
         """One pass; with ``soft`` also the best detection's mask probabilities per dataset class,

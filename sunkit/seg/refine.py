@@ -404,15 +404,12 @@ def _loss(logit: torch.Tensor, target: torch.Tensor, *, dice: str = "batch", fp_
     bce = F.binary_cross_entropy_with_logits(logit, target)
     p = torch.sigmoid(logit).flatten(1)
     t = target.flatten(1)
-    a, b = fp_weight, 1.0 - fp_weight
-    if dice == "sample":
-        tp = (p * t).sum(1)
-        d = 1 - (tp + 0.5) / (tp + a * (p * (1 - t)).sum(1) + b * ((1 - p) * t).sum(1) + 0.5)
-        return bce + 0.5 * d.mean()
-    if dice != "batch":
+    if dice not in ("batch", "sample"):
         raise ValidationError(f"dice: expected 'batch' or 'sample', got {dice!r}")
-    tp = (p * t).sum()
-    return bce + 0.5 * (1 - (tp + 0.5) / (tp + a * (p * (1 - t)).sum() + b * ((1 - p) * t).sum() + 0.5))
+    dims = (1,) if dice == "sample" else (0, 1)  # per crop, or over the whole batch
+    tp, fp, fn = (p * t).sum(dims), (p * (1 - t)).sum(dims), ((1 - p) * t).sum(dims)
+    d = 1 - (tp + 0.5) / (tp + fp_weight * fp + (1.0 - fp_weight) * fn + 0.5)
+    return bce + 0.5 * d.mean()
 
 
 def train_refiner(
