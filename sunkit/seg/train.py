@@ -131,6 +131,10 @@ class TrainConfig:
     init_weights : str or None
         Start from these weights (a ``sunkit/weights`` file or a checkpoint; same variant and class
         count) instead of a random initialisation: a fine-tuning run. The file's sha256 is recorded.
+    init_classes : list of int or None
+        With ``init_weights`` of more output classes than this run trains: the init model's output
+        classes whose class-prediction rows start this run's classes (``[1]`` starts a disc-edge-only
+        model from a two-class model's edge class); every other tensor is copied whole.
     skip_empty_masks : bool
         Leave positives whose mask vanishes at prototype resolution out of the mask loss
         (see :class:`sunkit.seg.loss.SegmentationLoss`).
@@ -187,6 +191,7 @@ class TrainConfig:
     max_batches: int | None = None
     progress: bool = True
     init_weights: str | None = None
+    init_classes: list[int] | None = None
     skip_empty_masks: bool = False
     _resolved: dict = field(default_factory=dict, repr=False)
 
@@ -257,6 +262,11 @@ class TrainConfig:
                 or not all(c in range(len(CLASS_NAMES)) for c in self.classes)
             ):
                 raise bad("classes", f"null or distinct class ids from 0..{len(CLASS_NAMES) - 1}")
+        if self.init_classes is not None and (
+            not self.init_classes or len(set(self.init_classes)) != len(self.init_classes)
+            or min(self.init_classes) < 0 or not self.init_weights
+        ):
+            raise bad("init_classes", "null, or distinct class ids of the init_weights model (needs init_weights)")
         if self.max_batches is not None and self.max_batches < 1:
             raise bad("max_batches", "an integer >= 1 or null")
         if self.close_mosaic < 0:
@@ -397,6 +407,23 @@ def _fitness(metrics: dict) -> float | None:
 
 
 # ---------------------------------------------------------------------------------------------- train
+def _select_classes(state: dict, target: dict, rows: list[int], *, where: str) -> dict:
+    """``state`` with the class-prediction tensors cut to output classes ``rows`` so it fits ``target``
+    (the tensors whose first dimension is the class count; all others must match as they are)."""
+    out = {}
+    for k, v in target.items():
+        if k not in state:
+            raise ModelError(f"{where}: init weights lack tensor {k}")
+        src = state[k]
+        if src.shape != v.shape:
+            if src.ndim == v.ndim and src.shape[1:] == v.shape[1:] and v.shape[0] == len(rows) and max(rows) < src.shape[0]:
+                src = src[list(rows)].clone()
+            else:
+                raise ModelError(f"{where}: tensor {k} is {tuple(src.shape)}, this model needs {tuple(v.shape)}")
+        out[k] = src
+    return out
+
+
 def train(config: TrainConfig | dict | str | Path, *, stop_after_epochs: int | None = None) -> Path:
     """Train a segmentation model and write its checkpoints.
 
@@ -483,12 +510,17 @@ def train(config: TrainConfig | dict | str | Path, *, stop_after_epochs: int | N
         if init_meta.get("ensemble_members"):
             raise ModelError(f"{cfg.init_weights}: an ensemble cannot initialise a training run; pass one of its "
                              f"members ({', '.join(m['source'] for m in init_meta['ensemble_members'])})")
-        if init_meta.get("variant") != cfg.variant or int(init_meta.get("num_classes", -1)) != nc:
+        init_nc = len(cfg.init_classes) if cfg.init_classes is not None else int(init_meta.get("num_classes", -1))
+        if init_meta.get("variant") != cfg.variant or init_nc != nc:
             raise ModelError(
                 f"{cfg.init_weights}: init weights are {init_meta.get('variant')} with "
-                f"{init_meta.get('num_classes')} classes; this run is {cfg.variant} with {nc}"
+                f"{init_meta.get('num_classes')} classes (init_classes {cfg.init_classes}); "
+                f"this run is {cfg.variant} with {nc}"
             )
-        model.load_state_dict(init_model.float().state_dict())
+        state = init_model.float().state_dict()
+        if cfg.init_classes is not None:
+            state = _select_classes(state, model.state_dict(), cfg.init_classes, where=cfg.init_weights)
+        model.load_state_dict(state)
         cfg._resolved["init_weights_sha256"] = hash_file(cfg.init_weights)
         del init_model
     for name, p in model.named_parameters():

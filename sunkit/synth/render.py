@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 import open3d as o3d
 
+from sunkit.errors import ValidationError
 from sunkit.synth.camera import CameraPreset, ViewPose
 from sunkit.synth.mesh import vertex_normals
 from sunkit.synth.scene import PART_NAMES, Plant
@@ -157,10 +158,15 @@ class PlantRenderer:
         self.n_triangles = t_off
         self.florets = FloretField(plant.head)
 
-    def cast(self, pose: ViewPose, preset: CameraPreset) -> dict:
-        """Cast one ray per pixel; returns numpy arrays t_hit (H*W,), geometry_ids, primitive_ids,
-        primitive_uvs (H*W, 2), primitive_normals (H*W, 3) and the ray directions (H*W, 3) float32."""
-        d_cam = _camera_directions(preset.width, preset.height, preset.fx, preset.fy, preset.cx, preset.cy)
+    def cast(self, pose: ViewPose, preset: CameraPreset, window: tuple[int, int, int, int] | None = None) -> dict:
+        """Cast one ray per pixel (of ``window`` ``(x0, y0, w, h)`` px when given, else of the whole
+        image); returns numpy arrays t_hit (H*W,), geometry_ids, primitive_ids, primitive_uvs
+        (H*W, 2), primitive_normals (H*W, 3) and the ray directions (H*W, 3) float32."""
+        if window is None:
+            d_cam = _camera_directions(preset.width, preset.height, preset.fx, preset.fy, preset.cx, preset.cy)
+        else:
+            x0, y0, w, h = window
+            d_cam = _camera_directions(w, h, preset.fx, preset.fy, preset.cx - x0, preset.cy - y0)
         rays = np.empty((len(d_cam), 6), np.float32)
         rays[:, :3] = pose.C
         # (R @ d^T)^T: the same BLAS product as d @ R^T, bit for bit, but ~8x faster for a 3-wide matrix
@@ -171,7 +177,7 @@ class PlantRenderer:
         return res
 
     def render(self, pose: ViewPose, preset: CameraPreset, rng: np.random.Generator, *,
-               exposure: float = 1.0) -> RenderOutput:
+               exposure: float = 1.0, window: tuple[int, int, int, int] | None = None) -> RenderOutput:
         """Render colour, exact depth and geometry ids of one view.
 
         Parameters
@@ -182,9 +188,19 @@ class PlantRenderer:
             Colour-sensor noise.
         exposure : float
             Multiplies the linear radiance before the sRGB curve.
+        window : (x0, y0, w, h) int, optional
+            Render only these pixels of the image (inside it): the arrays are (h, w), shaded as the
+            same pixels of the whole image would be (vignetting and blur of the whole image; the blur
+            reflects at the window's border instead of reading its neighbours).
         """
-        W, H = preset.width, preset.height
-        r = self.cast(pose, preset)
+        W_full, H_full = preset.width, preset.height
+        if window is None:
+            W, H, x0, y0 = W_full, H_full, 0, 0
+        else:
+            x0, y0, W, H = (int(v) for v in window)
+            if W < 1 or H < 1 or x0 < 0 or y0 < 0 or x0 + W > W_full or y0 + H > H_full:
+                raise ValidationError(f"window: expected (x0, y0, w, h) inside the {W_full}x{H_full} image, got {window}")
+        r = self.cast(pose, preset, window)
         gid_raw = r["geometry_ids"]
         hit = gid_raw != o3d.t.geometry.RaycastingScene.INVALID_ID
         idx = np.flatnonzero(hit)
@@ -239,10 +255,10 @@ class PlantRenderer:
         img = img.reshape(H, W, 3)
         # colour sensor: exposure, vignetting, white balance, blur, sRGB, noise
         gain = exposure * np.exp(rng.normal(0.0, 0.04, 3)).astype(np.float32)
-        img *= (1.0 - np.float32(rng.uniform(0.1, 0.35)) * _radial2(W, H))[..., None]
+        img *= (1.0 - np.float32(rng.uniform(0.1, 0.35)) * _radial2(W_full, H_full)[y0:y0 + H, x0:x0 + W])[..., None]
         img *= gain[None, None]
         blur_px = rng.uniform(0.45, 0.8) if rng.uniform() > 0.15 else rng.uniform(0.9, 1.8)  # sometimes defocused
-        img = cv2.GaussianBlur(img, (0, 0), blur_px * W / 640.0)
+        img = cv2.GaussianBlur(img, (0, 0), blur_px * W_full / 640.0)
         img = _srgb(img) * 255.0 + (rng.standard_normal(img.shape, np.float32) * np.float32(rng.uniform(1.5, 4.5)))
         color = np.clip(img + 0.5, 0, 255).astype(np.uint8)
         z = np.full(H * W, np.inf)

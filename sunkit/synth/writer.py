@@ -45,7 +45,7 @@ from sunkit.synth.render import Lighting, PlantRenderer, RenderOutput, sample_li
 from sunkit.synth.scene import Plant, build_plant, head_axis
 from sunkit.synth.sensor import DepthSensor, apply_depth_sensor
 
-__all__ = ["CalliperModel", "SynthView", "SynthPlant", "synthesize_plant", "generate_dataset", "VIEWS"]
+__all__ = ["CalliperModel", "SynthView", "SynthPlant", "PlantScene", "plant_scene", "synthesize_plant", "generate_dataset", "VIEWS"]
 
 log = logging.getLogger(__name__)
 VIEWS = ("front", "side")
@@ -123,6 +123,57 @@ class _Clock:
         self.t = now
 
 
+@dataclass
+class PlantScene:
+    """The scene of plant ``index`` before any view is rendered (:func:`plant_scene`).
+
+    ``poses`` are the front and side poses (:data:`VIEWS` order); the three generators are the
+    plant's sensor, calliper and split streams, not yet drawn from.
+    """
+
+    plant: Plant
+    lighting: Lighting
+    renderer: PlantRenderer
+    preset: CameraPreset
+    poses: list
+    sensor_rng: np.random.Generator
+    calliper_rng: np.random.Generator
+    split_rng: np.random.Generator
+
+
+def plant_scene(seed: int, index: int, *, camera: str = "mixed", profile: str | Profile = "default",
+                image_scale: float = 1.0) -> PlantScene:
+    """Build plant ``index`` of the dataset with ``seed``: head, pose of both views, scene, light.
+
+    The plant and its poses are those :func:`synthesize_plant` renders (its first step), so a view
+    rendered from this scene shows the same plant from the same place.
+
+    Parameters
+    ----------
+    seed, index : int
+        The plant's randomness is ``SeedSequence(seed, spawn_key=(index,))``.
+    camera : str
+        ``"d435"``, ``"d455"``, ``"hd"`` or ``"mixed"``.
+    profile : str or Profile
+    image_scale : float
+        Scale of the camera image size (1.0 = the real sensor resolution).
+    """
+    prof = get_profile(profile) if isinstance(profile, str) else profile
+    ss = np.random.SeedSequence(int(seed), spawn_key=(int(index),))
+    geo, cam, sens, cal, spl = (np.random.default_rng(s) for s in ss.spawn(5))
+    head: HeadParams = sample_head(geo, prof)
+    axis, tilt = head_axis(geo, prof)
+    preset = choose_preset(cam, camera).scaled(image_scale)
+    ground_z = -float(cam.uniform(*prof.ground_below_mm))
+    extent = head.diameter_mm
+    poses = [sample_view(cam, v, axis, preset, prof, extent_mm=extent, ground_z_mm=ground_z) for v in VIEWS]
+    dirs = [p.C / np.linalg.norm(p.C) for p in poses]
+    plant = build_plant(geo, head, prof, axis=axis, tilt_deg=tilt, ground_z_mm=ground_z, camera_dirs=dirs)
+    light = sample_lighting(cam, prof)
+    renderer = PlantRenderer(plant, light, texture_seed=int(geo.integers(0, 2**31)))
+    return PlantScene(plant, light, renderer, preset, poses, sens, cal, spl)
+
+
 def synthesize_plant(seed: int, index: int, *, camera: str = "mixed", profile: str | Profile = "default",
                      image_scale: float = 1.0, split: str | None = None,
                      timings: dict | None = None) -> SynthPlant:
@@ -144,21 +195,12 @@ def synthesize_plant(seed: int, index: int, *, camera: str = "mixed", profile: s
     """
     clock = _Clock(timings)
     prof = get_profile(profile) if isinstance(profile, str) else profile
-    ss = np.random.SeedSequence(int(seed), spawn_key=(int(index),))
-    geo, cam, sens, cal, spl = (np.random.default_rng(s) for s in ss.spawn(5))
-    head: HeadParams = sample_head(geo, prof)
-    axis, tilt = head_axis(geo, prof)
-    preset = choose_preset(cam, camera).scaled(image_scale)
-    ground_z = -float(cam.uniform(*prof.ground_below_mm))
-    extent = head.diameter_mm
-    poses = [sample_view(cam, v, axis, preset, prof, extent_mm=extent, ground_z_mm=ground_z) for v in VIEWS]
-    dirs = [p.C / np.linalg.norm(p.C) for p in poses]
-    plant = build_plant(geo, head, prof, axis=axis, tilt_deg=tilt, ground_z_mm=ground_z, camera_dirs=dirs)
-    light = sample_lighting(cam, prof)
-    renderer = PlantRenderer(plant, light, texture_seed=int(geo.integers(0, 2**31)))
+    scene = plant_scene(seed, index, camera=camera, profile=prof, image_scale=image_scale)
+    sens, cal, spl, preset = scene.sensor_rng, scene.calliper_rng, scene.split_rng, scene.preset
+    plant, light, renderer = scene.plant, scene.lighting, scene.renderer
     clock.lap("scene")
     views = []
-    for pose in poses:
+    for pose in scene.poses:
         sensor = DepthSensor(depth_fx_px=preset.depth_fx_px, baseline_mm=preset.baseline_mm,
                              noise_scale=round(float(sens.uniform(*prof.noise_scale)), 4))
         out = renderer.render(pose, preset, sens, exposure=float(sens.uniform(*prof.exposure)))

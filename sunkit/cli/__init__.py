@@ -1,0 +1,19 @@
+"""The ``sunkit`` command (stable interface: ``data_manifests/CONTRACT.md``).
+
+One module per group of commands registers them on :data:`sunkit.cli.app.app`:
+:mod:`~sunkit.cli.data` (``synth``, ``dataset``, ``demo``), :mod:`~sunkit.cli.segment`
+(``segment``, ``model-info``), :mod:`~sunkit.cli.measure` (``measure``, ``evaluate``) and
+:mod:`~sunkit.cli.train` (``train``).
+"""
+
+from __future__ import annotations
+
+from sunkit.cli import data, measure, segment, train  # noqa: F401  (each registers its commands)
+from sunkit.cli.app import app
+
+__all__ = ["app", "main"]
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app(prog_name="sunkit")
