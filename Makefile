@@ -9,7 +9,7 @@ DEB_LIBS := libusb-1.0-0 libgl1 libgomp1
 # test workers: 2 cores here
 PYTEST_WORKERS ?= 2
 
-.PHONY: all demo test lab lint sysdeps venv clean bench weights
+.PHONY: all demo test lab lint sysdeps venv clean bench weights docs
 
 all: test
 
@@ -38,32 +38,39 @@ demo: $(STAMP)
 	$(VENV)/bin/sunkit demo --out runs/demo
 
 test: $(STAMP)
-	$(VENV)/bin/ruff check sunkit tests benchmarks
+	$(VENV)/bin/ruff check sunkit tests benchmarks docs
 	$(VENV)/bin/python -m pytest -n $(PYTEST_WORKERS) -q tests
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check sunkit tests benchmarks
+	$(VENV)/bin/ruff check sunkit tests benchmarks docs
 
 lab: $(STAMP)
 	$(VENV)/bin/jupyter lab notebooks/
 
-# the shipped segmentation weights from scratch: train card, stage 1, then stages 2, 3, 5 and 6b (zoom
-# fine-tunes; stages 4 and 6 were trials not adopted), export (about 6 h 30 min on a 2-core CPU; the
-# model card is then `benchmarks/eval_segmentation.py --model-card`)
+# the shipped segmentation weights from scratch (about 6 h 30 min on a 2-core CPU): the train card,
+# step 1 on whole images (its best epoch exported), then zoom fine-tunes 1-4, each from the previous
+# step's export (their last epoch exported: the trainer's validation scores whole images only); the
+# recipes are benchmarks/recipes/mbla-yolo.N-*.train.yaml. The model card is then written by
+# `benchmarks/eval_segmentation.py --model-card`.
 weights: $(STAMP)
 	@if [ ! -f data/train/samples.csv ]; then $(VENV)/bin/sunkit dataset build train --out data/train; fi
-	$(PY) -m sunkit.seg.train --config sunkit/weights/mbla-yolo.stage1.train.yaml --export runs/train_mbla/mbla-yolo-stage1.pt
-	$(PY) -m sunkit.seg.train --config sunkit/weights/mbla-yolo.train.yaml
-	$(PY) -c "from sunkit.seg.train import export_weights; export_weights('runs/train_zoom/last.pt', 'runs/train_zoom/mbla-yolo-stage2.pt')"
-	$(PY) -m sunkit.seg.train --config sunkit/weights/mbla-yolo.stage3.train.yaml
-	$(PY) -c "from sunkit.seg.train import export_weights; export_weights('runs/train_zoom2/last.pt', 'runs/train_zoom2/mbla-yolo-stage3.pt')"
-	$(PY) -m sunkit.seg.train --config sunkit/weights/mbla-yolo.stage5.train.yaml
-	$(PY) -c "from sunkit.seg.train import export_weights; export_weights('runs/train_zoom4/last.pt', 'runs/train_zoom4/mbla-yolo-stage5.pt')"
-	$(PY) -m sunkit.seg.train --config sunkit/weights/mbla-yolo.stage6b.train.yaml
-	$(PY) -c "from sunkit.seg.train import export_weights; export_weights('runs/train_zoom6/last.pt', 'sunkit/weights/mbla-yolo.pt')"
+	$(VENV)/bin/sunkit train --config benchmarks/recipes/mbla-yolo.1-whole-images.train.yaml --export runs/train_mbla/mbla-yolo-whole-images.pt
+	$(VENV)/bin/sunkit train --config benchmarks/recipes/mbla-yolo.2-zoom-finetune-1.train.yaml
+	$(PY) -c "from sunkit.seg.weights import export_weights; export_weights('runs/train_zoom/last.pt', 'runs/train_zoom/mbla-yolo-zoom-finetune-1.pt')"
+	$(VENV)/bin/sunkit train --config benchmarks/recipes/mbla-yolo.3-zoom-finetune-2.train.yaml
+	$(PY) -c "from sunkit.seg.weights import export_weights; export_weights('runs/train_zoom2/last.pt', 'runs/train_zoom2/mbla-yolo-zoom-finetune-2.pt')"
+	$(VENV)/bin/sunkit train --config benchmarks/recipes/mbla-yolo.4-zoom-finetune-3.train.yaml
+	$(PY) -c "from sunkit.seg.weights import export_weights; export_weights('runs/train_zoom4/last.pt', 'runs/train_zoom4/mbla-yolo-zoom-finetune-3.pt')"
+	$(VENV)/bin/sunkit train --config benchmarks/recipes/mbla-yolo.5-zoom-finetune-4.train.yaml
+	$(PY) -c "from sunkit.seg.weights import export_weights; export_weights('runs/train_zoom6/last.pt', 'sunkit/weights/mbla-yolo.pt')"
+
+# the HTML reference of the public API (pdoc, numpydoc docstrings) -> docs/_build/index.html;
+# any pdoc warning is an error (tests/test_docs.py builds it too, so `make test` fails on one)
+docs: $(STAMP)
+	$(PY) docs/build.py --out docs/_build --strict
 
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/run_all.py
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) runs .pytest_cache docs/_build

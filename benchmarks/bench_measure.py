@@ -18,7 +18,7 @@ For each capture (label masks), both are timed interleaved in the same process, 
 
 Prints the median of each and the ratio ours / plain per capture and overall (target <= 0.5).
 Without a dataset folder, a synthetic 640x480 capture with a ~30k-pixel disc is ray-cast by
-``benchmarks/independent_scenes.py``.
+``sunkit.synth.independent``.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 def _load(folder: Path | None, n: int):
     if folder is None:
-        from independent_scenes import make_scene
+        from sunkit.synth.independent import make_scene
 
         out = []
         for i, view in enumerate(["front", "side"] * ((n + 1) // 2)):

@@ -81,6 +81,7 @@ def main() -> None:
     args = parser.parse_args()
 
     import sunkit.batch as batch
+    import sunkit.batch.capture as capture
     import sunkit.measure  # noqa: F401 - import open3d/scipy now, not inside the timed serial run
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_workers_"))
@@ -100,7 +101,7 @@ def main() -> None:
             n_captures = sum(1 for _ in fh) - 1
 
         inside = [0.0]  # seconds spent in measure_capture during the serial run
-        real = batch.measure_capture
+        real = capture.measure_capture
 
         def timed(*a, **k):
             t = time.perf_counter()
@@ -118,7 +119,7 @@ def main() -> None:
             out = tmp / f"out_{len(outputs)}"
             code.add(batch.code_fingerprint())
             t0 = time.perf_counter()
-            views, _ = batch.run_measure(csv, out, progress=False, workers=workers, **kwargs)
+            views, _ = batch.run_measure(csv, out, masks="labels", progress=False, workers=workers, **kwargs)
             wall = time.perf_counter() - t0
             code.add(batch.code_fingerprint())
             outputs[label] = ((out / "views.csv").read_bytes(), (out / "plants.csv").read_bytes())
@@ -126,11 +127,11 @@ def main() -> None:
             print(f"{label}: {wall:.2f} s wall ({failed} rows failed)", flush=True)
             return wall
 
-        batch.measure_capture = timed
+        capture.measure_capture = timed  # measure_task looks it up in its module at call time
         try:
             base = run("serial", 1)
         finally:
-            batch.measure_capture = real
+            capture.measure_capture = real
         rows.append(("serial (--workers 1)", 1, base, 0.0))
         for workers in [w for w in args.workers if w > 1]:
             wall = run(f"--workers {workers}", workers)

@@ -14,10 +14,10 @@ Usage::
    (:func:`sunkit.seg.val.validate_predictor`: masks at the original resolution, the second pass of a
    two-pass ``zoom`` predictor included; ``conf`` 0.001, ``max_det`` 30). The issue-6 mask targets are
    read from the predictor's metrics, the masks the measurement actually uses; both are printed;
-2. ``segment/``: ``sunkit segment`` (:func:`sunkit.seg.predict.segment_samples`: masks at the original
+2. ``segment/``: ``sunkit segment`` (:func:`sunkit.batch.segment.segment_samples`: masks at the original
    resolution, YOLO-seg polygons with confidence);
 3. ``measure_model/``: ``sunkit measure --masks labels`` on the predicted labels
-   (:func:`sunkit.batch.run_measure`), then ``eval_model/`` (:func:`sunkit.stats.evaluate_run` against
+   (:func:`sunkit.batch.run_measure`), then ``eval_model/`` (:func:`sunkit.evaluation.evaluate_run` against
    ``measurements.csv`` and, when present, ``truth.csv``);
 4. unless ``--no-oracle``: the same measurement from the ground-truth labels (``measure_oracle/``,
    ``eval_oracle/``), which separates segmentation error from geometry error;
@@ -100,7 +100,7 @@ def _mape(metrics_csv: Path) -> dict:
 
 def _measure_and_evaluate(samples_csv: Path, data: Path, out: Path, tag: str, workers: int, plant_ids) -> dict:
     from sunkit.batch import run_measure
-    from sunkit.stats import evaluate_run
+    from sunkit.evaluation import evaluate_run
 
     t0 = time.perf_counter()
     views, plants = run_measure(samples_csv, out / f"measure_{tag}", masks="labels", workers=workers, progress=True)
@@ -134,8 +134,9 @@ def _print_seg(title: str, seg: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    from sunkit.seg.predict import DEFAULT_FLIP_TTA, DEFAULT_MASK_THRESHOLD
+    from sunkit.seg.predict_config import MERGE_MODES, PredictConfig
 
+    deployed = PredictConfig()
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("data", nargs="?", default=str(ROOT / "data" / "benchmark"))
     p.add_argument("--weights", default=None, help="weights or checkpoint (default: shipped weights)")
@@ -149,19 +150,22 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--e2e-only", action="store_true", help="skip the segmentation metrics (segment and measure only)")
     p.add_argument("--zoom-conf", type=float, default=0.05,
                    help="first-pass threshold that places the zoom crop (sunkit.seg.predict.Predictor)")
-    p.add_argument("--flip-tta", choices=("on", "off"), default="on" if DEFAULT_FLIP_TTA else "off",
+    p.add_argument("--flip-tta", choices=("on", "off"), default="on" if deployed.flip_tta else "off",
                    help="test-time flip of the (second) pass (default: the deployed "
-                        "sunkit.seg.predict.DEFAULT_FLIP_TTA)")
-    p.add_argument("--mask-threshold", type=float, nargs="+", default=list(DEFAULT_MASK_THRESHOLD), metavar="P",
+                        "PredictConfig.flip_tta)")
+    p.add_argument("--mask-threshold", type=float, nargs="+", default=list(deployed.mask_threshold), metavar="P",
                    help="mask probability threshold, one or one per class (default: the deployed "
-                        "sunkit.seg.predict.DEFAULT_MASK_THRESHOLD)")
+                        "PredictConfig.mask_threshold)")
     p.add_argument("--card", default=None, help="verify DATA against this dataset card first")
     p.add_argument("--device", default="cpu")
     p.add_argument("--threads", type=int, default=2, help="torch intra-op threads")
     p.add_argument("--zoom", choices=("auto", "on", "off"), default="auto",
                    help="two-pass prediction (default: as the weights were trained)")
-    p.add_argument("--merge", choices=("best", "union"), default="best",
-                   help="per-class mask rule of segment (sunkit.seg.predict.MERGE_MODES)")
+    p.add_argument("--merge", choices=MERGE_MODES, default="best",
+                   help="per-class mask rule of segment (PredictConfig.merge)")
+    p.add_argument("--edge-weights", default=None, metavar="PT",
+                   help="single-task disc-edge model for the zoom crop of side views (PredictConfig.edge_weights): a "
+                        "file, 'none', or 'auto' (default: the shipped one when it exists)")
     p.add_argument("--refine-surface", action="store_true",
                    help="experimental: guided-filter refinement of the disc-surface masks in segment")
     p.add_argument("--refiner", default="auto", metavar="PT",
@@ -176,9 +180,10 @@ def main(argv: list[str] | None = None) -> dict:
 
     import torch
 
-    from sunkit.seg.predict import DEFAULT_WEIGHTS, load_predictor, segment_samples
+    from sunkit.batch import segment_samples
+    from sunkit.seg.predict import load_predictor
     from sunkit.seg.val import validate, validate_predictor
-    from sunkit.seg.weights import load_weights
+    from sunkit.seg.weights import DEFAULT_WEIGHTS, load_weights
 
     torch.set_num_threads(ns.threads)
     data, out = Path(ns.data), Path(ns.out)
@@ -204,16 +209,19 @@ def main(argv: list[str] | None = None) -> dict:
     tta = {"flip_tta": ns.flip_tta == "on", "mask_threshold": tuple(ns.mask_threshold)}
     summary.update(tta)
     tta["refiner"] = None if ns.refiner.lower() == "none" else ns.refiner
+    edge = "auto" if ns.edge_weights is None else (None if ns.edge_weights.lower() == "none" else ns.edge_weights)
+    loaded_refiner = None
     if ns.refiner_threshold is not None:
         if tta["refiner"] in (None, "auto"):
             sys.exit("--refiner-threshold: needs --refiner FILE")
         from sunkit.seg.refine import load_refiner
 
-        tta["refiner"] = load_refiner(ns.refiner, device=ns.device)
-        tta["refiner"].threshold = ns.refiner_threshold
+        loaded_refiner = load_refiner(ns.refiner, device=ns.device)
+        loaded_refiner.threshold = ns.refiner_threshold
         summary["refiner_threshold"] = ns.refiner_threshold
     zoom = {"auto": None, "on": True, "off": False}[ns.zoom]
     refine = (0,) if ns.refine_surface else ()
+    base = PredictConfig(imgsz=imgsz, zoom=zoom, refine_classes=refine, edge_weights=edge, **tta)
     seg_pred: dict = {}
     if not ns.e2e_only:
         t0 = time.perf_counter()
@@ -224,10 +232,10 @@ def main(argv: list[str] | None = None) -> dict:
         (out / "seg_metrics.json").write_text(json.dumps(seg, indent=2) + "\n")
         _print_seg(f"segmentation on {int(seg['n_images'])} images (imgsz {imgsz}):", seg)
 
-        val_predictor = load_predictor(weights, device=ns.device, imgsz=imgsz, conf=0.001, zoom=zoom,
-                                       refine_classes=refine, **tta)
-        val_predictor.max_det = 30
-        summary["zoom"] = val_predictor.zoom
+        val_predictor = load_predictor(weights, base.replace(conf=0.001, max_det=30), device=ns.device,
+                                       refiner=loaded_refiner)
+        summary["zoom"] = val_predictor.config.zoom
+        summary["edge_weights"] = val_predictor.config.edge_weights
         summary["refiner"] = None if val_predictor.refiner is None else val_predictor.refiner.source
         t0 = time.perf_counter()
         seg_pred, by_view = validate_predictor(val_predictor, samples, progress=True, by="view")
@@ -235,14 +243,15 @@ def main(argv: list[str] | None = None) -> dict:
         summary["validate_predictor_s"] = round(time.perf_counter() - t0, 1)
         summary["segmentation_predictor"] = seg_pred
         (out / "seg_metrics_predictor.json").write_text(json.dumps(seg_pred, indent=2) + "\n")
-        _print_seg(f"deployed predictor (zoom {val_predictor.zoom}), masks at the original resolution:", seg_pred)
+        _print_seg(f"deployed predictor (zoom {val_predictor.config.zoom}), masks at the original resolution:", seg_pred)
         for view, m in by_view.items():
             _print_seg(f"  ... {view} views only:", m)
 
     if not ns.no_e2e:
-        predictor = load_predictor(weights, device=ns.device, imgsz=imgsz, conf=ns.conf, zoom=zoom,
-                                   merge=ns.merge, refine_classes=refine, zoom_conf=ns.zoom_conf, **tta)
-        summary["zoom"] = predictor.zoom
+        predictor = load_predictor(weights, base.replace(conf=ns.conf, merge=ns.merge, zoom_conf=ns.zoom_conf),
+                                   device=ns.device, refiner=loaded_refiner)
+        summary["zoom"] = predictor.config.zoom
+        summary["edge_weights"] = predictor.config.edge_weights
         summary["refiner"] = None if predictor.refiner is None else predictor.refiner.source
         t0 = time.perf_counter()
         seg_csv = segment_samples(samples, out / "segment", weights=weights, predictor=predictor, progress=True)

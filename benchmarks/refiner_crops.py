@@ -5,7 +5,7 @@ Usage::
     .venv/bin/python benchmarks/refiner_crops.py REFINER.pt CACHE.npz [--thresholds 0.5 0.8] [--model-thresholds 0.6 0.7]
         [--intersect P_MODEL P_REFINED ...]
 
-``CACHE.npz`` comes from ``python -m sunkit.seg.refine cache`` on scenes the refiner did not train
+``CACHE.npz`` comes from ``sunkit refine cache`` on scenes the refiner did not train
 on. For every view, over the crops that show disc edge, the script prints the mean IoU against the
 labels, the share of crops with IoU above 0.5, and the median precision and recall, all on the
 ``R x R`` grid of the cache, for the model's edge probability and for the refined one at each

@@ -5,7 +5,8 @@
 Each script prints its own side-by-side table; this runner only sequences them and stops at the
 first failure. The dataset-based runs (``eval_segmentation.py data/benchmark``,
 ``accuracy_measure.py data/benchmark``, ``bench_measure.py data/benchmark``) need the ``benchmark``
-card first (``sunkit dataset build benchmark --out data/benchmark``); see ``measure_results.md``.
+card first (``sunkit dataset build benchmark --out data/benchmark``). The results are in
+``benchmarks/measurement.md``, ``benchmarks/segmentation.md`` and ``benchmarks/speed.md``.
 """
 
 from __future__ import annotations

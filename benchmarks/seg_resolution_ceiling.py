@@ -32,6 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from eval_segmentation import _full_res_iou, _measure_and_evaluate, _subset  # noqa: E402
 
+from sunkit.batch import segment_samples  # noqa: E402
 from sunkit.io import (  # noqa: E402
     LabelInstance,
     merge_fragments,
@@ -41,7 +42,8 @@ from sunkit.io import (  # noqa: E402
     read_samples,
 )
 from sunkit.seg.letterbox import letterbox_params  # noqa: E402
-from sunkit.seg.predict import Predictor, segment_samples  # noqa: E402
+from sunkit.seg.predict import Predictor  # noqa: E402
+from sunkit.seg.predict_config import PredictConfig  # noqa: E402
 
 
 class GroundTruthModel(nn.Module):
@@ -86,7 +88,8 @@ class GroundTruthPredictor(Predictor):
     :meth:`Predictor.zoom_window` chose from the first pass."""
 
     def __init__(self, samples_csv: Path, imgsz: int, zoom: bool = False):
-        super().__init__(GroundTruthModel(imgsz), imgsz=imgsz, zoom=zoom)
+        super().__init__(GroundTruthModel(imgsz), PredictConfig(imgsz=imgsz, zoom=zoom, flip_tta=False, mask_threshold=0.5,
+                                                                refiner=None, edge_weights=None))
         self.lookup = {}
         for r in read_samples(samples_csv).itertuples(index=False):
             if r.labels:
@@ -94,10 +97,10 @@ class GroundTruthPredictor(Predictor):
                 self.lookup[key] = read_labels(r.labels)
         self._instances = []
 
-    def predict(self, color):
+    def predict(self, color, *, view=None):
         self._instances = self.lookup.get(hashlib.sha1(color.tobytes()).hexdigest(), [])
         self.model.set_target(self._instances, color.shape[:2])
-        return super().predict(color)
+        return super().predict(color, view=view)
 
     def zoom_window(self, first):
         window = super().zoom_window(first)

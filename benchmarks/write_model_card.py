@@ -10,7 +10,10 @@ Usage::
 
 Every number in the card comes from the weights file's metadata (written by the trainer), from the
 file itself (size, SHA-256) or from ``summary.json`` (written by ``eval_segmentation.py``), and the card
-names the commands that produced them.
+names the commands that produced them. The card names no local file: output folders under ``runs/``
+are left out of the commands and the recipe (the recipe file in ``benchmarks/recipes/`` is named
+instead), and a revision built from a working tree with uncommitted changes is written as its base
+commit with that said in words.
 """
 
 from __future__ import annotations
@@ -53,6 +56,52 @@ def _rel(path) -> str:
     return str(p.relative_to(ROOT)) if p.is_absolute() and p.is_relative_to(ROOT) else str(p)
 
 
+_LOCAL_FIELDS = ("out", "init_weights")  # run folders and earlier exports: paths on the training machine
+
+
+def _revision(rev) -> str:
+    """A git revision in words: ``-dirty`` becomes "with uncommitted changes"."""
+    rev = str(rev)
+    if rev.endswith("-dirty"):
+        return f"`{rev.removesuffix('-dirty')}` with uncommitted changes"
+    return f"`{rev}`"
+
+
+def _public_command(cmd: str) -> str:
+    """A command line without its ``--out runs/...`` (an output folder on the machine that ran it)."""
+    words, out, skip = cmd.split(), [], False
+    for i, w in enumerate(words):
+        if skip:
+            skip = False
+            continue
+        if w == "--out" and i + 1 < len(words) and words[i + 1].startswith(("runs/", str(ROOT / "runs"))):
+            skip = True
+            continue
+        out.append(w)
+    return " ".join(out)
+
+
+def _flat(d: dict) -> dict:
+    """One level of nested mappings (such as a grouped ``augment``) merged into the top level."""
+    out = {}
+    for k, v in d.items():
+        out.update(v if isinstance(v, dict) else {k: v})
+    return out
+
+
+def _recipe_for(cfg: dict) -> str | None:
+    """The recipe file in ``benchmarks/recipes/`` whose every field ``cfg`` holds too (None when none does).
+
+    Compared on the recipe file's own fields, paths of the training machine left out.
+    """
+    have = _flat({k: v for k, v in cfg.items() if not k.startswith("_")})
+    for f in sorted((ROOT / "benchmarks" / "recipes").glob("*.yaml")):
+        want = _flat(yaml.safe_load(f.read_text()) or {})
+        if all(k in have and have[k] == v for k, v in want.items() if k not in _LOCAL_FIELDS):
+            return f"benchmarks/recipes/{f.name}"
+    return None
+
+
 def _fmt(v, nd=4) -> str:
     if v is None:
         return "n/a"
@@ -62,16 +111,32 @@ def _fmt(v, nd=4) -> str:
 
 
 def _non_default(cfg: dict) -> dict:
-    from sunkit.seg.train import TrainConfig
+    from sunkit.seg.train_config import TrainConfig
 
-    defaults = {f.name: f.default for f in dataclasses.fields(TrainConfig) if f.default is not dataclasses.MISSING}
-    return {k: v for k, v in cfg.items() if not k.startswith("_") and (k not in defaults or defaults[k] != v)}
+    defaults = _defaults(TrainConfig)
+    fields = _flat({k: v for k, v in cfg.items() if not k.startswith("_")})
+    return {k: v for k, v in fields.items() if k not in defaults or defaults[k] != v}
+
+
+def _defaults(cls) -> dict:
+    """Default of every field of a dataclass, the fields of a nested dataclass field (such as a grouped
+    augmentation config) merged into the top level."""
+    out = {}
+    for f in dataclasses.fields(cls):
+        if f.default is not dataclasses.MISSING:
+            value = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            value = f.default_factory()
+        else:
+            continue
+        out.update(_defaults(type(value)) if dataclasses.is_dataclass(value) else {f.name: value})
+    return out
 
 
 def _ceiling_lines(ceilings: list[dict]) -> list[str]:
     """Table of ``seg_resolution_ceiling.py`` runs: measurement error of a perfect model per input size."""
-    commands = [c.get("command") or "python benchmarks/seg_resolution_ceiling.py data/benchmark --imgsz 320 640 --limit 40"
-                for c in ceilings]
+    commands = [_public_command(c.get("command") or "python benchmarks/seg_resolution_ceiling.py data/benchmark "
+                                "--imgsz 320 640 --limit 40") for c in ceilings]
     lines = ["### Resolution ceiling (a stand-in that outputs the ground truth through the YOLO-seg head)", "",
              "Commands: " + "; ".join(f"`{c}`" for c in commands) + " (`--limit 40`: the first 40 plants). "
              "Prototype logits = per-cell GT coverage on the 1/4 grid, then the real predictor (one pass, or "
@@ -114,7 +179,7 @@ def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None =
         f"- variant: `{meta.get('variant')}` (scale `{meta.get('scale', 'n')}`), classes {meta.get('classes')} "
         f"= {meta.get('class_names')}",
         f"- training image size: {meta.get('imgsz')} px (default inference size)",
-        f"- trained by sunkit {meta.get('sunkit_version')} at git revision `{meta.get('git_revision')}`",
+        f"- trained by sunkit {meta.get('sunkit_version')} at git revision {_revision(meta.get('git_revision'))}",
         "",
         "## Training",
         f"- data: `{cfg.get('data')}`"
@@ -122,38 +187,40 @@ def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None =
            " (no dataset card matched its samples.csv)" if train_card else ""),
         f"- epochs trained: {meta.get('epochs')}; wall time {_fmt((meta.get('wall_time_s') or 0) / 60, 1)} min; "
         f"device: {meta.get('device')}",
-        "- recipe (TrainConfig fields that differ from the defaults):",
+        "- recipe"
+        + (f" `{recipe}`" if (recipe := _recipe_for(cfg)) else "")
+        + " (TrainConfig fields that differ from the defaults; run folder and initial weights left out):",
         "",
         "```yaml",
-        yaml.safe_dump(_non_default(cfg), sort_keys=True).rstrip(),
+        yaml.safe_dump({k: v for k, v in _non_default(cfg).items() if k not in _LOCAL_FIELDS},
+                       sort_keys=True).rstrip(),
         "```",
         "",
-        "Reproduce with `make weights` (the recipe files `sunkit/weights/mbla-yolo*.train.yaml`), or",
-        "`python -m sunkit.seg.train --config CONFIG.yaml --export sunkit/weights/mbla-yolo.pt` where",
-        "CONFIG.yaml holds the fields above (the full resolved config is inside the weights file,",
-        "`sunkit.seg.weights.read_weights_meta(path)['train_config']`).",
+        "Reproduce with `make weights` (the recipe files `benchmarks/recipes/mbla-yolo.N-*.train.yaml`, run in",
+        "order), or `sunkit train --config CONFIG.yaml`, then export its last epoch with",
+        "`sunkit.seg.weights.export_weights`, where CONFIG.yaml holds the fields above (the full resolved",
+        "config is inside the weights file, `sunkit.seg.weights.read_weights_meta(path)['train_config']`).",
         "",
     ]
     init_sha = (cfg.get("_resolved") or {}).get("init_weights_sha256")
     if cfg.get("init_weights"):
         lines[-1:-1] = [
-            f"This run fine-tuned the weights in `{cfg['init_weights']}` as they were when it started"
-            + (f" (sha256 `{init_sha}`)" if init_sha else "")
-            + ": the export of the previous stage of the recipe (`sunkit/weights/mbla-yolo*.train.yaml`; "
-            "`make weights` runs the stages in order).",
+            "This run fine-tuned the export of the previous step of `make weights` as it was when it started"
+            + (f" (sha256 `{init_sha}`)" if init_sha else "") + ".",
         ]
     members = meta.get("ensemble_members") or []
     if members:
         lines += [f"This file is an anchor-wise ensemble of {len(members)} models (`sunkit.seg.ensemble.EnsembleSeg`: "
                   "boxes and class scores averaged, and every anchor's mask logit the mean of the members'); it "
                   "costs one forward pass per member. The lines above and the validation metrics below describe member 1. The members:", "",
-                  "| member | source | epochs | wall time min | seed | lr0 | init weights | git revision |",
-                  "|---|---|---|---|---|---|---|---|"]
+                  "| member | recipe | epochs | wall time min | seed | lr0 | git revision |",
+                  "|---|---|---|---|---|---|---|"]
         for i, m in enumerate(members, 1):
             c = m.get("train_config") or {}
-            lines.append(f"| {i} | `{_rel(m.get('source'))}` | {m.get('epochs')} | "
+            recipe = _recipe_for(c)
+            lines.append(f"| {i} | {'`' + recipe + '`' if recipe else 'n/a'} | {m.get('epochs')} | "
                          f"{_fmt((m.get('wall_time_s') or 0) / 60, 1)} | {c.get('seed')} | {c.get('lr0')} | "
-                         f"`{c.get('init_weights')}` | `{m.get('git_revision')}` |")
+                         f"{_revision(m.get('git_revision'))} |")
         lines.append("")
     vm = meta.get("metrics") or {}
     if vm:
@@ -170,8 +237,8 @@ def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None =
             + (f" (dataset card `{bench['name']}`)" if bench and bench.get("name") else "")
             + f"; {int(seg.get('n_images', 0))} labelled captures; inference size {summary.get('imgsz')} px"
             + (f"; first {summary['limit']} plants only" if summary.get("limit") else "") + ".",
-            "Command: `" + (summary.get("command") or f"python benchmarks/eval_segmentation.py {_rel(summary.get('data'))} "
-                            f"--weights {_rel(summary.get('weights'))}") + "`.",
+            "Command: `" + _public_command(summary.get("command") or f"python benchmarks/eval_segmentation.py "
+                                           f"{_rel(summary.get('data'))} --weights {_rel(summary.get('weights'))}") + "`.",
             "",
             "### Segmentation (reference procedure: conf 0.001, IoU 0.7, masks at 1/4 of the letterboxed input)",
             "",
@@ -191,8 +258,8 @@ def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None =
             lines += [f"### Segmentation by the deployed predictor (zoom {summary.get('zoom')}, zoom_conf "
                       f"{summary.get('zoom_conf')}, flip {summary.get('flip_tta')}, mask thresholds "
                       f"{summary.get('mask_threshold')}, edge refiner "
-                      f"{'`' + _rel(summary['refiner']) + '`' if summary.get('refiner') else 'none'}; conf 0.001, IoU 0.7, "
-                      "max 30 detections; masks at the original image resolution); the issue-6 mask targets are "
+                      f"{'`' + Path(str(summary['refiner'])).name + '`' if summary.get('refiner') else 'none'}; conf 0.001, "
+                      "IoU 0.7, max 30 detections; masks at the original image resolution); the mask targets are "
                       "read here", "",
                       "| class | box P | box R | box mAP50 | box mAP50-95 | mask P | mask R | mask mAP50 | mask mAP50-95 |",
                       "|---|---|---|---|---|---|---|---|---|"]
@@ -236,7 +303,7 @@ def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None =
             lines.append("")
         t = summary.get("targets") or {}
         if t:
-            lines += ["### Issue 6 targets", "", "| target | value | threshold | met |", "|---|---|---|---|"]
+            lines += ["### Accuracy targets", "", "| target | value | threshold | met |", "|---|---|---|---|"]
             for k, v in t.items():
                 op = ">=" if k.startswith("mask") else "<="
                 lines.append(f"| {k} | {_fmt(v['value'])} | {op} {v['target']} | {v['met']} |")
@@ -250,7 +317,7 @@ def build_card(weights: Path, summary: dict | None, ceiling: list[dict] | None =
     if shifts:
         lines += ["- Even simple changes of the colour images cost accuracy (\"Other looks\" above); a fine-tune",
                   "  with stronger colour, blur and noise augmentation made the masks and the diameter more robust",
-                  "  but not the thickness, and is not shipped (`benchmarks/seg_tuning.md`, session 8)."]
+                  "  but not the thickness, and is not shipped (`benchmarks/segmentation.md`, \"Other looks\")."]
     lines.append("")
     return "\n".join(lines)
 

@@ -1,6 +1,6 @@
-"""Dataset cards: YAML files in ``data_manifests/`` that say how a dataset is made and what it holds.
+"""Dataset cards and dataset folders: how a dataset is made, what it holds, and getting one on disk.
 
-A card::
+A card is a YAML file in ``data_manifests/`` (the folder layout is in ``data_manifests/CONTRACT.md``)::
 
     name: demo
     description: ...
@@ -8,21 +8,32 @@ A card::
     files: 33                 # files under the folder, recursive
     samples_sha256: 3f2a...   # sha256 of samples.csv
 
-``build_dataset`` regenerates the folder with :func:`sunkit.synth.generate_dataset` and
-``verify_dataset`` checks a folder against its card.
+``build_dataset`` regenerates the folder with :func:`sunkit.synth.generate_dataset`,
+``verify_dataset`` checks a folder against its card, and ``ensure_dataset`` does what a notebook's
+"get the data" step needs: it reuses a folder that matches its card or generator parameters, builds
+it when missing or stale, and returns the paths of its files.
 """
 
 from __future__ import annotations
 
 import hashlib
+import inspect
+import json
+import logging
+import shutil
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
 from sunkit.errors import DataFileError, ValidationError
+from sunkit.synth import generate_dataset
 
-__all__ = ["DatasetCard", "MANIFEST_DIR", "load_card", "verify_dataset", "build_dataset", "sha256_file"]
+__all__ = ["DatasetCard", "DatasetPaths", "MANIFEST_DIR", "load_card", "verify_dataset", "build_dataset",
+           "ensure_dataset", "sha256_file"]
+
+log = logging.getLogger(__name__)
 
 MANIFEST_DIR = Path(__file__).resolve().parents[1] / "data_manifests"
 _KEYS = ("name", "description", "generator", "files", "samples_sha256")
@@ -30,7 +41,23 @@ _KEYS = ("name", "description", "generator", "files", "samples_sha256")
 
 @dataclass(frozen=True)
 class DatasetCard:
-    """A dataset card (see the module docstring)."""
+    """A dataset card: how a dataset is made and what the result must be.
+
+    Attributes
+    ----------
+    name : str
+        The card's name (``demo``).
+    description : str
+        One paragraph on what the dataset holds.
+    generator : dict
+        Keyword arguments of :func:`sunkit.synth.generate_dataset` (at least ``n_plants`` and ``seed``).
+    files : int or None
+        Files under the dataset folder, recursive, hidden files excluded; None: not checked.
+    samples_sha256 : str or None
+        Hex sha256 of ``samples.csv``; None: not checked.
+    source : str or None
+        The YAML file the card was read from.
+    """
 
     name: str
     description: str
@@ -41,7 +68,20 @@ class DatasetCard:
 
 
 def sha256_file(path: str | Path, *, chunk: int = 1 << 20) -> str:
-    """Hex sha256 of a file, streamed."""
+    """Hex sha256 of a file, read in chunks.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    chunk : int, keyword-only
+        Read size in bytes.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
     h = hashlib.sha256()
     with open(path, "rb") as f:
         while block := f.read(chunk):
@@ -50,7 +90,25 @@ def sha256_file(path: str | Path, *, chunk: int = 1 << 20) -> str:
 
 
 def load_card(name_or_path: str | Path) -> DatasetCard:
-    """Load a card by name (``demo`` -> ``data_manifests/demo.yaml``) or by path."""
+    """Load a card by name (``demo`` -> ``data_manifests/demo.yaml``) or by path.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A name without suffix (looked up in ``data_manifests/``) or the path of a YAML file.
+
+    Returns
+    -------
+    DatasetCard
+
+    Raises
+    ------
+    DataFileError
+        No such card (the known names are listed).
+    ValidationError
+        Not valid YAML, or a required key (``name``, ``description``, ``generator`` with
+        ``n_plants`` and ``seed``) is missing.
+    """
     p = Path(name_or_path)
     if not p.suffix:
         p = MANIFEST_DIR / f"{name_or_path}.yaml"
@@ -85,6 +143,13 @@ def _count_files(folder: Path) -> int:
 def verify_dataset(folder: str | Path, card: DatasetCard | str | Path) -> dict:
     """Check a dataset folder against its card.
 
+    Parameters
+    ----------
+    folder : str or Path
+        The dataset folder (holds ``samples.csv``).
+    card : DatasetCard, str or Path
+        The card, or its name or path (see :func:`load_card`).
+
     Returns
     -------
     dict
@@ -94,6 +159,8 @@ def verify_dataset(folder: str | Path, card: DatasetCard | str | Path) -> dict:
     ------
     ValidationError
         The file count or the checksum of ``samples.csv`` differs from the card (both named).
+    DataFileError
+        ``folder`` has no ``samples.csv``.
     """
     if not isinstance(card, DatasetCard):
         card = load_card(card)
@@ -116,9 +183,29 @@ def verify_dataset(folder: str | Path, card: DatasetCard | str | Path) -> dict:
 
 def build_dataset(card: DatasetCard | str | Path, out_dir: str | Path, *, progress: bool = True,
                   verify: bool = True) -> Path:
-    """Regenerate a card's dataset into ``out_dir`` and (by default) verify it against the card."""
-    from sunkit.synth import generate_dataset
+    """Regenerate a card's dataset into ``out_dir`` and (by default) verify it against the card.
 
+    Parameters
+    ----------
+    card : DatasetCard, str or Path
+        The card, or its name or path (see :func:`load_card`).
+    out_dir : str or Path
+        Output folder (created; files of the same names are overwritten).
+    progress : bool, keyword-only
+        Show a progress bar.
+    verify : bool, keyword-only
+        Check the result with :func:`verify_dataset`.
+
+    Returns
+    -------
+    Path
+        ``out_dir``.
+
+    Raises
+    ------
+    ValidationError
+        ``verify`` and the result does not match the card.
+    """
     if not isinstance(card, DatasetCard):
         card = load_card(card)
     generate_dataset(out_dir, progress=progress, **card.generator)  # returns out_dir / "samples.csv"
@@ -126,3 +213,164 @@ def build_dataset(card: DatasetCard | str | Path, out_dir: str | Path, *, progre
     if verify:
         verify_dataset(out, card)
     return out
+
+
+# Getting a dataset on disk -------------------------------------------------------------------------
+
+# the optional keyword arguments of generate_dataset that decide a dataset's bytes, with their
+# defaults (progress and workers change how it is made, not what)
+_GENERATOR_DEFAULTS = {k: p.default for k, p in inspect.signature(generate_dataset).parameters.items()
+                       if p.default is not inspect.Parameter.empty and k not in ("progress", "workers")}
+_GENERATOR_KEYS = ("n_plants", "seed", *_GENERATOR_DEFAULTS)
+_GENERATED = ("samples.csv", "truth.csv", "measurements.csv", "synth_params.json")  # + captures/
+
+
+@dataclass(frozen=True)
+class DatasetPaths:
+    """The files of a dataset folder (layout: ``data_manifests/CONTRACT.md``).
+
+    Attributes
+    ----------
+    folder : Path
+        The dataset folder.
+    samples : Path
+        ``samples.csv``, one row per capture.
+    measurements : Path or None
+        ``measurements.csv``, the manual (or simulated calliper) reference; None when absent.
+    truth : Path or None
+        ``truth.csv``, the exact generated diameter and thickness (mm) per plant; None when absent
+        (real data has none).
+    built : bool
+        True when :func:`ensure_dataset` (re)generated the folder, False when it reused it.
+    """
+
+    folder: Path
+    samples: Path
+    measurements: Path | None
+    truth: Path | None
+    built: bool = False
+
+
+def _generator(params: Mapping) -> dict:
+    """Generator parameters with their defaults filled in, normalised for comparison."""
+    unknown = sorted(set(params) - set(_GENERATOR_KEYS))
+    if unknown:
+        raise ValidationError(f"unknown generator parameter(s) {', '.join(unknown)}; expected "
+                              + ", ".join(_GENERATOR_KEYS))
+    missing = [k for k in ("n_plants", "seed") if k not in params]
+    if missing:
+        raise ValidationError(f"generator parameters need {' and '.join(missing)}")
+    g = {**_GENERATOR_DEFAULTS, **params}
+    g.update(n_plants=int(g["n_plants"]), seed=int(g["seed"]), image_scale=float(g["image_scale"]),
+             first_plant=int(g["first_plant"]))
+    return g
+
+
+def _recorded_generator(folder: Path) -> dict | None:
+    """The generator parameters recorded in ``synth_params.json``; None when the folder has none."""
+    path = folder / "synth_params.json"
+    if not path.is_file():
+        return None
+    try:
+        recorded = json.loads(path.read_text())["generator"]
+        return _generator({k: v for k, v in recorded.items() if k in _GENERATOR_KEYS})
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError, ValidationError):
+        return {}  # a damaged record: generated by sunkit, but matches nothing
+
+
+def _stale_reason(folder: Path, card: DatasetCard, generator: dict) -> str | None:
+    """Why the existing dataset in ``folder`` is not the one asked for (None: it is)."""
+    if card.files is not None or card.samples_sha256:
+        try:
+            verify_dataset(folder, card)
+        except ValidationError as e:
+            return str(e)
+        return None
+    recorded = _recorded_generator(folder)
+    if recorded is None or recorded == generator:
+        return None
+    changed = sorted(k for k in generator if recorded.get(k) != generator[k])
+    made = ", ".join(f"{k}={recorded.get(k)!r}" for k in changed)
+    asked = ", ".join(f"{k}={generator[k]!r}" for k in changed)
+    return f"{folder}: made with {made}, asked for {asked}"
+
+
+def _remove_generated(folder: Path) -> None:
+    """Delete what :func:`sunkit.synth.generate_dataset` wrote into ``folder``; other files stay."""
+    for name in _GENERATED:
+        (folder / name).unlink(missing_ok=True)
+    if (folder / "captures").is_dir():
+        shutil.rmtree(folder / "captures")
+
+
+def _paths(folder: Path, *, built: bool) -> DatasetPaths:
+    def present(name: str) -> Path | None:
+        return folder / name if (folder / name).is_file() else None
+
+    return DatasetPaths(folder=folder, samples=folder / "samples.csv", measurements=present("measurements.csv"),
+                        truth=present("truth.csv"), built=built)
+
+
+def ensure_dataset(card_or_params: DatasetCard | str | Path | Mapping, out_dir: str | Path, *,
+                   progress: bool = False, workers: int = 1) -> DatasetPaths:
+    """Make sure ``out_dir`` holds the dataset asked for; build it when missing or stale.
+
+    The "get the data" step of the notebooks, in one call. The dataset is either a card
+    (``"demo"``, a card's path or a :class:`DatasetCard`) or a mapping of
+    :func:`sunkit.synth.generate_dataset` parameters (``{"n_plants": 3, "seed": 0, "image_scale": 0.5}``).
+
+    - ``out_dir/samples.csv`` missing: the dataset is generated (a card's is then verified against it).
+    - Present: a card with a file count or checksum is verified with :func:`verify_dataset`; otherwise
+      the generator parameters recorded in ``synth_params.json`` are compared with those asked for.
+      A match is reused as it is.
+    - Present but stale, and made by the generator (it has ``synth_params.json``): the generator's
+      files (``samples.csv``, ``truth.csv``, ``measurements.csv``, ``synth_params.json``,
+      ``captures/``) are deleted and the dataset is generated again; other files in the folder stay.
+    - A folder without ``synth_params.json`` (real captures) is never changed: it is reused as it is
+      for generator parameters, and a card it does not match raises.
+
+    Parameters
+    ----------
+    card_or_params : DatasetCard, str, Path or mapping
+        A dataset card (name or path) or the generator parameters: ``n_plants`` and ``seed`` (required),
+        ``camera``, ``profile``, ``split``, ``image_scale``, ``first_plant``.
+    out_dir : str or Path
+        The dataset folder (created when missing).
+    progress : bool, keyword-only
+        Show a progress bar while generating.
+    workers : int, keyword-only
+        Processes rendering plants in parallel while generating (the bytes do not depend on it).
+
+    Returns
+    -------
+    DatasetPaths
+        The folder and its ``samples.csv``, ``measurements.csv`` and ``truth.csv``.
+
+    Raises
+    ------
+    ValidationError
+        Unknown or missing generator parameters; a card's dataset that still does not match after
+        generation; a folder of real captures that does not match the card asked for.
+    DataFileError
+        The card does not exist.
+    """
+    if isinstance(card_or_params, Mapping):
+        card = DatasetCard(name="generated", description="generator parameters", generator=dict(card_or_params))
+    else:
+        card = card_or_params if isinstance(card_or_params, DatasetCard) else load_card(card_or_params)
+    generator = _generator(card.generator)  # normalised, to compare with synth_params.json
+    out = Path(out_dir)
+    if (out / "samples.csv").is_file():
+        reason = _stale_reason(out, card, generator)
+        if reason is None:
+            return _paths(out, built=False)
+        if not (out / "synth_params.json").is_file():
+            raise ValidationError(f"{reason}; {out} holds no synth_params.json (not generated by sunkit), "
+                                  "so it is left as it is: delete it or choose another folder")
+        log.warning("%s; regenerating it", reason)
+        _remove_generated(out)
+    # the parameters as given: synth_params.json records them verbatim
+    generate_dataset(out, progress=progress, workers=workers, **card.generator)
+    if card.files is not None or card.samples_sha256:
+        verify_dataset(out, card)
+    return _paths(out, built=True)

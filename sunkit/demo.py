@@ -12,23 +12,35 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
+from sunkit.batch import run_measure
 from sunkit.datasets import build_dataset, load_card, verify_dataset
 from sunkit.errors import ValidationError
+from sunkit.evaluation import evaluate_run
+from sunkit.seg.weights import DEFAULT_WEIGHTS
 
-__all__ = ["run_demo", "default_weights_path"]
+__all__ = ["run_demo"]
 
 log = logging.getLogger(__name__)
 
 
-def default_weights_path() -> Path:
-    """Where the shipped weights live (``sunkit/weights/mbla-yolo.pt``)."""
-    return Path(__file__).resolve().parent / "weights" / "mbla-yolo.pt"
-
-
 def run_demo(out_dir: str | Path, *, data_dir: str | Path = "data/demo", progress: bool = True) -> str:
-    """Run the demo and return a short human-readable summary (where the files are, key numbers)."""
-    from sunkit.batch import run_measure
-    from sunkit.stats import evaluate_run
+    """Run the demo and return a short human-readable summary (where the files are, key numbers).
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Output folder (views.csv, plants.csv, metrics.csv, report.html; ``oracle_labels/`` when the
+        model measured).
+    data_dir : str or Path, keyword-only
+        The demo dataset (built from its card when missing).
+    progress : bool, keyword-only
+        Show progress bars.
+
+    Returns
+    -------
+    str
+        Summary lines: dataset, mask source, captures measured, agreement per trait (mm, %).
+    """
 
     out_dir, data_dir = Path(out_dir), Path(data_dir)
     card = load_card("demo")
@@ -42,7 +54,7 @@ def run_demo(out_dir: str | Path, *, data_dir: str | Path = "data/demo", progres
     else:
         build_dataset(card, data_dir, progress=progress)
         lines.append(f"dataset   {data_dir} (generated from {Path(card.source).name}, verified)")
-    weights = default_weights_path()
+    weights = DEFAULT_WEIGHTS
     masks = "model" if weights.is_file() else "labels"
     if masks == "labels":
         lines.append(f"masks     label polygons (no shipped weights at {weights})")

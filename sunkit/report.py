@@ -148,7 +148,7 @@ def write_report(
     truth_metrics: pd.DataFrame | None = None,
     title: str = "sunkit evaluation",
 ) -> Path:
-    """Write ``report.html`` for an evaluation (see :func:`sunkit.stats.evaluate_run`).
+    """Write ``report.html`` for an evaluation (see :func:`sunkit.evaluation.evaluate_run`).
 
     Parameters
     ----------

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from sunkit.io import Capture, Intrinsics, LabelInstance, polygons_from_mask, write_capture, write_labels
 
@@ -123,3 +124,26 @@ def read_manifest(csv: Path) -> pd.DataFrame:
 def write_manifest(df: pd.DataFrame, csv: Path) -> Path:
     df.to_csv(csv, index=False, lineterminator="\n")
     return csv
+
+
+def table_bytes(out: Path) -> tuple[bytes, bytes]:
+    """The bytes of a run's ``views.csv`` and ``plants.csv``."""
+    return (out / "views.csv").read_bytes(), (out / "plants.csv").read_bytes()
+
+
+# fixtures shared by the tests of sunkit.batch (import them into a test module by name)
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    """The four analytic plants written as a dataset; its ``samples.csv``."""
+    return write_dataset(tmp_path_factory.mktemp("data"))
+
+
+@pytest.fixture(scope="module")
+def clean_run(dataset, tmp_path_factory) -> Path:
+    """One uninterrupted ``run_measure`` of :func:`dataset` from label masks; its output folder."""
+    from sunkit.batch import run_measure
+
+    out = tmp_path_factory.mktemp("clean")
+    run_measure(dataset, out, masks="labels", progress=False)
+    return out
+

@@ -69,3 +69,26 @@ def make_dataset(root: Path, *, n: int = 6, n_val: int = 2, size=(96, 128), seed
     csv = root / "samples.csv"
     pd.DataFrame(rows).to_csv(csv, index=False)
     return csv
+
+
+def legacy_checkpoint(ckpt: dict) -> dict:
+    """``ckpt`` (a checkpoint of the current trainer) in the layout of older checkpoints: one flat
+    ``config`` dict (augmentation fields at the top level) into which the resolved optimizer, learning
+    rate, momentum, epoch count and validation switch were written, plus ``config._resolved``; no
+    ``resolved`` key."""
+    res = ckpt["resolved"]
+    config = {k: v for k, v in ckpt["config"].items() if k != "augment"}
+    config.update(ckpt["config"]["augment"])
+    config.update(optimizer=res["optimizer"], lr0=res["lr0"], momentum=res["momentum"],
+                  warmup_bias_lr=res["warmup_bias_lr"], epochs=res["epochs"], val=res["val"])
+    resolved = {k: res[k] for k in ("num_classes", "classes", "class_names", "n_train", "batches_per_epoch",
+                                    "accumulate", "weight_decay_scaled", "warmup_iterations")}
+    if res["auto_iterations"] is not None:
+        resolved["optimizer_auto"] = {"iterations": res["auto_iterations"], "chosen": res["optimizer"]}
+    if res["init_weights_sha256"] is not None:
+        resolved["init_weights_sha256"] = res["init_weights_sha256"]
+    if res["first_epoch_s"] is not None:
+        resolved["epochs_from_budget"] = {"budget_min": config["time_budget_min"], "first_epoch_s": res["first_epoch_s"],
+                                          "max_epochs": ckpt["config"]["epochs"], "epochs": res["epochs"]}
+    config["_resolved"] = resolved
+    return {k: v for k, v in ckpt.items() if k != "resolved"} | {"config": config}

@@ -33,7 +33,7 @@ def pristine(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def clean(pristine, tmp_path_factory) -> dict[str, list[str]]:
     out = tmp_path_factory.mktemp("clean_out")
-    run_measure(pristine, out, progress=False)
+    run_measure(pristine, out, masks="labels", progress=False)
     return _lines(out)
 
 
@@ -51,7 +51,7 @@ def _lines(out: Path) -> dict[str, list[str]]:
 
 def _run(csv: Path, tmp_path: Path) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, list[str]]]:
     out = tmp_path / "out"
-    views, plants = run_measure(csv, out, progress=False)
+    views, plants = run_measure(csv, out, masks="labels", progress=False)
     lines = _lines(out)
     for line in lines["views"] + lines["plants"]:
         assert "<NA>" not in line and ",nan" not in line.lower() and ",None" not in line
@@ -232,6 +232,17 @@ def test_cli_exits_zero_when_rows_fail(data, tmp_path):
     assert "8 captures (1 failed)" in result.stdout
     views = pd.read_csv(tmp_path / "out" / "views.csv", dtype=str, keep_default_na=False)
     assert list(views["status"]).count("failed") == 1
+
+
+def test_cli_exits_non_zero_when_nothing_succeeds(data, tmp_path):
+    # every colour file broken: the tables are still written, one row per capture, and the exit says so
+    for png in data.parent.glob("*_color.png"):
+        png.write_bytes(b"broken")
+    result = _cli(data, tmp_path)
+    assert result.exit_code == 1
+    assert "8 captures (8 failed)" in result.stdout and "no capture" in result.stderr
+    views = pd.read_csv(tmp_path / "out" / "views.csv", dtype=str, keep_default_na=False)
+    assert list(views["status"]) == ["failed"] * 8
 
 
 # Manifest-level problems: one line on stderr, non-zero exit, no traceback (through the CLI).

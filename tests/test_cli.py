@@ -51,8 +51,10 @@ def test_cli_synth_workers_give_the_same_bytes(tmp_path):
 def test_cli_segment_records_flip_and_mask_thresholds(tmp_path):
     import json
 
-    from sunkit.seg.predict import DEFAULT_FLIP_TTA, DEFAULT_MASK_THRESHOLD
+    from sunkit.seg.predict_config import PredictConfig
     from sunkit.synth import generate_dataset
+
+    defaults = PredictConfig()
 
     data = generate_dataset(tmp_path / "d", n_plants=1, seed=3, camera="d435", progress=False).parent
     params = {}
@@ -61,9 +63,31 @@ def test_cli_segment_records_flip_and_mask_thresholds(tmp_path):
         res = runner.invoke(app, ["segment", str(data / "samples.csv"), "--out", str(tmp_path / name), "-q", *extra])
         assert res.exit_code == 0, res.output
         params[name] = json.loads((tmp_path / name / "provenance.json").read_text())["parameters"]
-    assert params["default"]["flip_tta"] is DEFAULT_FLIP_TTA
-    assert params["default"]["mask_threshold"] == list(DEFAULT_MASK_THRESHOLD)
+    assert params["default"]["flip_tta"] is defaults.flip_tta
+    assert params["default"]["mask_threshold"] == list(defaults.mask_threshold)
     assert params["custom"]["flip_tta"] is False and params["custom"]["mask_threshold"] == [0.4, 0.7]
     bad = runner.invoke(app, ["segment", str(data / "samples.csv"), "--out", str(tmp_path / "bad"), "-q",
                               "--mask-threshold", "1.5"])
     assert bad.exit_code == 2 and "mask_threshold" in bad.output
+
+
+def test_cli_measure_masks_default_is_the_library_default():
+    import inspect
+
+    from sunkit.batch import DEFAULT_MASKS, run_measure
+    from sunkit.cli.measure import measure
+
+    assert inspect.signature(measure).parameters["masks"].default == DEFAULT_MASKS
+    assert inspect.signature(run_measure).parameters["masks"].default == DEFAULT_MASKS
+    res = runner.invoke(app, ["measure", "--help"], env={"COLUMNS": "200"})
+    assert f"[default: {DEFAULT_MASKS}]" in res.output
+
+
+def test_cli_segment_exits_non_zero_when_nothing_succeeds(tmp_path):
+    import pandas as pd
+
+    pd.DataFrame([{"plant_id": "p1", "view": "side", "color": "gone.png", "depth": "gone_d.png",
+                   "intrinsics": "gone.json", "labels": "", "split": "test"}]).to_csv(tmp_path / "s.csv", index=False)
+    res = runner.invoke(app, ["segment", str(tmp_path / "s.csv"), "--out", str(tmp_path / "seg"), "-q"])
+    assert res.exit_code == 1 and "no capture" in res.stderr
+    assert (tmp_path / "seg" / "samples.csv").is_file()  # the failed row is still written, with its reason

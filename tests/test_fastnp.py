@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sunkit.cloud.fastnp import median, quantile, quantile_rows
+from sunkit.cloud.fastnp import cross3, median, quantile, quantile_rows
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 7, 10, 101, 1000])
@@ -41,3 +41,11 @@ def test_quantile_rows_is_bit_identical_to_numpy_along_the_last_axis(n):
         assert np.array_equal(quantile_rows(x, q), np.quantile(x, q, axis=-1))
     with pytest.raises(ValueError, match="2-D"):
         quantile_rows(np.zeros(5), 0.5)
+
+
+def test_cross3_equals_np_cross():
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        a, b = rng.normal(size=(2, 3))
+        np.testing.assert_allclose(cross3(a, b), np.cross(a, b), rtol=1e-12, atol=1e-12)
+    assert cross3([1, 0, 0], [0, 1, 0]).tolist() == [0.0, 0.0, 1.0]

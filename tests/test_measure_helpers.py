@@ -81,3 +81,46 @@ def rotation(axis: np.ndarray, angle_deg: float) -> np.ndarray:
     t = np.radians(angle_deg)
     K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
     return np.eye(3) + np.sin(t) * K + (1 - np.cos(t)) * K @ K
+
+
+#: the intrinsics of the analytic scenes of the measure tests (320 x 240, f = 300 px)
+INTR = intrinsics(320, 240, 300.0)
+
+
+def front_head(center=(0.0, 0.0, 600.0), axis=(0.0, 0.0, -1.0), r=100.0, noise=0.0, seed=0):
+    """A head of radius ``r`` (mm) facing the camera along ``axis`` at ``center`` (mm), 30 mm thick."""
+    return render_head(INTR, center=np.array(center), axis=np.array(axis), radius_mm=r, thickness_mm=30.0,
+                       noise_mm=noise, rng=np.random.default_rng(seed))
+
+
+def side_head(center=(0.0, 0.0, 900.0), towards_deg=12.0, r=100.0, t=30.0, roll_deg=0.0, noise=0.0, seed=0):
+    """A head seen from the side: axis up (-y) turned ``towards_deg`` towards the camera, rolled ``roll_deg``."""
+    axis = rotation([1, 0, 0], towards_deg) @ np.array([0.0, -1.0, 0.0])
+    axis = rotation([0, 0, 1], roll_deg) @ axis
+    return render_head(INTR, center=np.array(center), axis=axis, radius_mm=r, thickness_mm=t, noise_mm=noise,
+                       rng=np.random.default_rng(seed))
+
+
+def with_blob(cap: Capture, masks: np.ndarray, rows, cols, depth_units: int):
+    """A copy with an extra surface-mask fragment at the given pixels and depth (sensor units)."""
+    depth = cap.depth.copy()
+    depth[rows, cols] = depth_units
+    m = masks.copy()
+    m[0, rows, cols] = True
+    return Capture(cap.color, depth, cap.intrinsics, plant_id=cap.plant_id), m
+
+
+def occluded_front(leaf_depth: int):
+    """The 200 mm front disc at 600 mm with a leaf in front of its left 30 % (depth ``leaf_depth``, 0 = none)."""
+    cap, masks = front_head()
+    depth = cap.depth.copy()
+    depth[depth == 0] = 1500  # a background behind the head
+    xs = np.nonzero(masks[0].any(0))[0]
+    cut = int(xs.min() + 0.3 * (xs.max() - xs.min()))
+    leaf = np.zeros_like(masks[0])
+    leaf[:, : cut + 1] = True
+    leaf &= np.abs(np.arange(depth.shape[0]) - depth.shape[0] / 2)[:, None] < 90
+    depth[leaf] = leaf_depth
+    masks = masks.copy()
+    masks[0] &= ~leaf
+    return Capture(cap.color, depth, cap.intrinsics, plant_id="t", view=None), masks

@@ -1,23 +1,17 @@
 """Regression: accuracy of measure_view + fuse_plant on a small fixed set of independent scenes.
 
-The scenes come from ``benchmarks/independent_scenes.py`` (a generator written apart from
-sunkit.synth: other head shapes, cameras and noise), 640x480, fixed seed. The thresholds are the
+The scenes come from ``sunkit.synth.independent`` (a generator that shares no code with the rest
+of sunkit.synth: other head shapes, cameras and noise), 640x480, fixed seed. The thresholds are the
 project's accuracy targets for the front-view diameter and the rim thickness.
 """
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-
-from independent_scenes import make_pair  # noqa: E402
-
-from sunkit.measure import fuse_plant, measure_view  # noqa: E402
+from sunkit.measure import fuse_plant, measure_view
+from sunkit.synth.independent import make_pair
 
 
 @pytest.fixture(scope="module")

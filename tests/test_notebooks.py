@@ -1,9 +1,13 @@
-"""Execute every notebook top to bottom with small parameters (papermill), offline, on the CPU.
+"""The notebooks: committed clean, and executed top to bottom with small parameters (papermill).
 
-Each notebook runs in a fresh kernel with its ``parameters`` cell overridden to write under a
-temporary folder; a cell that raises fails the test, and each notebook must leave the files its last
-steps write. The synthetic dataset and one measurement run are made once per test worker and shared
-by the notebooks that only read them (03-06); 00-02 make their own, as a user would.
+The ``.ipynb`` files are the source people edit (in JupyterLab); they are committed without outputs
+or execution counts, with their first code cell tagged ``parameters``.
+
+Each notebook runs offline on the CPU in a fresh kernel with its ``parameters`` cell overridden to
+write under a temporary folder; a cell that raises fails the test, and each notebook must leave the
+files its last steps write. The synthetic dataset and one measurement run are made once per test
+worker and shared by the notebooks that only read them (03-06, given the shared dataset's parameters
+so that ``ensure_dataset`` reuses it); 00-02 make their own, as a user would.
 
 A notebook whose sunkit API is not available is skipped with a reason that names the missing
 function, never run against a stand-in.
@@ -21,6 +25,8 @@ papermill = pytest.importorskip("papermill")
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK_DIR = ROOT / "notebooks"
 CELL_TIMEOUT_S = 240  # per cell; the whole notebook suite takes a few minutes on 2 cores
+MAX_CODE_LINES = 15  # a longer step belongs in a sunkit function
+STRIP_COMMAND = ".venv/bin/jupyter nbconvert --clear-output --inplace notebooks/*.ipynb"
 
 # small shared data: 3 plants at half resolution
 SHARED = {"n_plants": 3, "seed": 0, "image_scale": 0.5}
@@ -28,17 +34,18 @@ SHARED = {"n_plants": 3, "seed": 0, "image_scale": 0.5}
 # notebook -> (sunkit functions its cells call, parameter overrides (paths relative to tmp), files it writes)
 CASES = {
     "00_quickstart.ipynb": (
-        ["sunkit.datasets:build_dataset", "sunkit.batch:run_measure", "sunkit.stats:evaluate_run"],
+        ["sunkit.datasets:ensure_dataset", "sunkit.workflows:ensure_measurement", "sunkit.evaluation:evaluate_run"],
         {"out_root": "{tmp}/00"},  # the default: the demo card (4 plants), checksum-verified
         ["00/measure/plants.csv", "00/evaluate/metrics.csv", "00/evaluate/report.html"],
     ),
     "01_data_and_synthesis.ipynb": (
-        ["sunkit.synth:generate_dataset", "sunkit.synth:preview", "sunkit.io:read_measurements"],
+        ["sunkit.synth:generate_dataset", "sunkit.plots:plot_capture_preview", "sunkit.io:read_measurements"],
         {"n_plants": 2, "image_scale": 0.5, "out_root": "{tmp}/01"},
         ["01/data/samples.csv", "01/data/truth.csv"],
     ),
     "02_train_segmentation.ipynb": (
-        ["sunkit.seg.train:train", "sunkit.seg.train:TrainConfig", "sunkit.seg.complexity:model_info",
+        ["sunkit.datasets:ensure_dataset", "sunkit.seg.train:train", "sunkit.seg.train_config:TrainConfig",
+         "sunkit.seg.complexity:model_info",
          "sunkit.seg.ablation:run_ablation", "sunkit.seg.ablation:AblationRecipe", "sunkit.seg.ablation:PAPER_TABLE"],
         # one variant in the smoke ablation keeps CI short; the notebook's default trains two
         {"n_plants": 2, "image_scale": 0.25, "imgsz": 64, "epochs": 1, "batch": 2, "max_batches": 1,
@@ -47,24 +54,26 @@ CASES = {
         ["02/train/results.csv", "02/ablation/ablation.csv"],
     ),
     "03_inference_to_point_clouds.ipynb": (
-        ["sunkit.cloud:back_project", "sunkit.cloud:depth_inliers", "sunkit.cloud:fill",
-         "sunkit.cloud:standardize_pose", "sunkit.cloud:fit_height_surface"],
-        {"data_dir": "{data}", "out_root": "{tmp}/03"},
+        ["sunkit.datasets:ensure_dataset", "sunkit.cloud:back_project", "sunkit.cloud:depth_inliers",
+         "sunkit.cloud:fill", "sunkit.cloud:standardize_pose", "sunkit.cloud:fit_height_surface"],
+        {**SHARED, "data_dir": "{data}", "out_root": "{tmp}/03"},
         ["03/filled.png"],
     ),
     "04_measurement_dual_view.ipynb": (
-        ["sunkit.measure:measure_view", "sunkit.measure:fuse_plant", "sunkit.batch:run_measure"],
-        {"data_dir": "{data}", "run_dir": "{tmp}/04/measure"},
+        ["sunkit.datasets:ensure_dataset", "sunkit.workflows:ensure_measurement", "sunkit.measure:measure_view",
+         "sunkit.measure:fuse_plant"],
+        {**SHARED, "data_dir": "{data}", "run_dir": "{tmp}/04/measure"},
         ["04/measure/plants.csv", "04/measure/views.csv"],
     ),
     "05_residual_analysis.ipynb": (
-        ["sunkit.batch:run_measure", "sunkit.stats:evaluate_run"],
-        {"data_dir": "{data}", "run_dir": "{run}", "eval_dir": "{tmp}/05", "n_boot": 50},
+        ["sunkit.datasets:ensure_dataset", "sunkit.workflows:ensure_measurement", "sunkit.evaluation:evaluate_run"],
+        {**SHARED, "data_dir": "{data}", "run_dir": "{run}", "eval_dir": "{tmp}/05", "n_boot": 50},
         ["05/metrics.csv", "05/report.html", "05/pairs.csv"],
     ),
     "06_interval_statistics.ipynb": (
-        ["sunkit.batch:run_measure", "sunkit.stats:metrics_table", "sunkit.stats:compare_with_paper"],
-        {"data_dir": "{data}", "run_dir": "{run}", "n_boot": 50},
+        ["sunkit.datasets:ensure_dataset", "sunkit.workflows:ensure_measurement", "sunkit.stats:metrics_table",
+         "sunkit.stats:compare_with_paper"],
+        {**SHARED, "data_dir": "{data}", "run_dir": "{run}", "n_boot": 50},
         [],
     ),
 }
@@ -87,16 +96,15 @@ def _missing(needs: list[str]) -> list[str]:
 @pytest.fixture(scope="module")
 def shared_run(tmp_path_factory):
     """One small dataset and one measurement run, shared by notebooks 03-06."""
-    if _missing(["sunkit.synth:generate_dataset", "sunkit.batch:run_measure"]):
+    if _missing(["sunkit.datasets:ensure_dataset", "sunkit.workflows:ensure_measurement"]):
         return None
-    from sunkit.batch import run_measure
-    from sunkit.synth import generate_dataset
+    from sunkit.datasets import ensure_dataset
+    from sunkit.workflows import ensure_measurement
 
     base = tmp_path_factory.mktemp("nb_shared")
-    data = base / "data"
-    generate_dataset(data, progress=False, **SHARED)
-    run_measure(data / "samples.csv", base / "measure", masks="labels", progress=False)
-    return {"data": str(data), "run": str(base / "measure")}
+    data = ensure_dataset(SHARED, base / "data")
+    ensure_measurement(data, base / "measure", masks="labels")
+    return {"data": str(data.folder), "run": str(base / "measure")}
 
 
 @pytest.mark.slow
@@ -116,55 +124,64 @@ def test_notebook_executes(name, tmp_path, shared_run):
         assert (tmp_path / rel).is_file(), f"{name} did not write {rel}"
 
 
-def test_notebooks_first_code_cell_is_tagged_parameters():
+def _read(name: str):
+    nbformat = pytest.importorskip("nbformat")
+    return nbformat.read(NOTEBOOK_DIR / name, as_version=4)
+
+
+def test_notebooks_are_valid():
     nbformat = pytest.importorskip("nbformat")
     for name in CASES:
-        nb = nbformat.read(NOTEBOOK_DIR / name, as_version=4)
-        first = next(c for c in nb.cells if c.cell_type == "code")
-        assert "parameters" in first.metadata.get("tags", []), name
+        nbformat.validate(_read(name))
+
+
+def test_notebooks_first_code_cell_is_tagged_parameters():
+    for name in CASES:
+        first = next(c for c in _read(name).cells if c.cell_type == "code")
+        assert "parameters" in first.metadata.get("tags", []), (
+            f"{name}: tag its first code cell 'parameters' (JupyterLab: property inspector, cell tags)")
 
 
 def test_notebooks_are_stripped_of_outputs():
-    nbformat = pytest.importorskip("nbformat")
+    dirty = []
     for name in CASES:
-        nb = nbformat.read(NOTEBOOK_DIR / name, as_version=4)
-        assert all(not c.get("outputs") and c.get("execution_count") is None
-                   for c in nb.cells if c.cell_type == "code"), name
+        cells = [c for c in _read(name).cells if c.cell_type == "code"]
+        if any(c.get("outputs") or c.get("execution_count") is not None for c in cells):
+            dirty.append(name)
+    assert not dirty, (f"notebooks committed with outputs or execution counts: {', '.join(dirty)}; "
+                       f"strip them with `{STRIP_COMMAND}` (from the repository root)")
+
+
+def test_notebooks_start_with_a_title():
+    for name in CASES:
+        first = _read(name).cells[0]
+        assert first.cell_type == "markdown" and first.source.startswith("# "), f"{name}: starts without a title"
+
+
+def test_notebook_code_cells_are_short():
+    long = [f"{name} cell {i} ({n} lines)" for name in CASES for i, c in enumerate(_read(name).cells)
+            if c.cell_type == "code" and (n := len(c.source.splitlines())) > MAX_CODE_LINES]
+    assert not long, f"code cells over {MAX_CODE_LINES} lines (move the step into a sunkit function): {long}"
 
 
 def test_notebooks_cover_every_notebook_in_folder():
     assert sorted(p.name for p in NOTEBOOK_DIR.glob("[0-9][0-9]_*.ipynb")) == sorted(CASES)
 
 
-def test_notebooks_match_their_generator():
-    nbformat = pytest.importorskip("nbformat")
-    import runpy
-
-    gen = runpy.run_path(str(NOTEBOOK_DIR / "make_notebooks.py"), run_name="make_notebooks")
-    for name, cells in gen["NOTEBOOKS"].items():
-        want = [c.source for c in gen["notebook"](cells).cells]
-        got = [c.source for c in nbformat.read(NOTEBOOK_DIR / name, as_version=4).cells]
-        assert got == want, f"{name} differs from notebooks/make_notebooks.py; regenerate it"
-
-
 def test_notebooks_parameters_parse_for_papermill():
-    nbformat = pytest.importorskip("nbformat")
     from papermill.translators import PythonTranslator
 
     for name in CASES:
-        nb = nbformat.read(NOTEBOOK_DIR / name, as_version=4)
-        first = next(c for c in nb.cells if c.cell_type == "code")
+        first = next(c for c in _read(name).cells if c.cell_type == "code")
         names = [p.name for p in PythonTranslator.inspect(first)]
         assert len(names) == len(first.source.splitlines()), f"{name}: parameters {names}"
 
 
 def test_notebook_cases_override_every_output_path():
     """The executed notebooks write only under the test's temporary folder, never into runs/."""
-    nbformat = pytest.importorskip("nbformat")
     from papermill.translators import PythonTranslator
 
     for name, (_, overrides, _) in CASES.items():
-        nb = nbformat.read(NOTEBOOK_DIR / name, as_version=4)
-        first = next(c for c in nb.cells if c.cell_type == "code")
+        first = next(c for c in _read(name).cells if c.cell_type == "code")
         paths = {p.name for p in PythonTranslator.inspect(first) if p.default.strip("\"'").startswith("../runs")}
         assert paths <= set(overrides), f"{name}: {sorted(paths - set(overrides))} not overridden"

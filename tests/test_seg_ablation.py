@@ -50,27 +50,18 @@ def test_run_ablation_single_task_routes_each_class_to_its_model(tmp_path, monke
     row = df.iloc[0]
     assert (row["surface_P"], row["surface_map50"]) == (0.1, 0.3)
     assert (row["edge_P"], row["edge_map50"]) == (1.1, 1.3)
-    # single-class models: 2,834,763 fused parameters, 10.201 GFLOPs (MODEL_SPEC §8)
+    # single-class models: 2,834,763 fused parameters, 10.201 GFLOPs (the reference model's counts)
     assert row["params_M"] == 2.834763 and row["gflops"] == pytest.approx(10.201, abs=5e-4)
     assert row["train_wall_s"] == 2.0 and row["paper_surface_map50"] == 0.971
 
 
-def test_ablation_command_line_passes_set_overrides_into_the_recipe(tmp_path, monkeypatch):
-    seen = {}
-
-    def fake_run(samples_csv, out_dir, *, recipe, **kw):
-        seen["recipe"] = recipe
-        seen["config"] = recipe.train_config(data="d.csv", variant="mbla-yolo", out=str(out_dir), classes=None,
-                                             progress=False)
-        return pd.DataFrame([{"variant": "mbla-yolo"}])
-
-    monkeypatch.setattr(ablation, "run_ablation", fake_run)
-    ablation.main(["d.csv", "--out", str(tmp_path), "--epochs", "3", "--set", "nbs=8", "zoom=0.5", "lr0=1e-3"])
-    assert seen["recipe"].overrides == {"nbs": 8, "zoom": 0.5, "lr0": 0.001}
-    cfg = seen["config"]
-    assert (cfg.nbs, cfg.zoom, cfg.lr0, cfg.epochs) == (8, 0.5, 0.001, 3)
-    with pytest.raises(ablation.ValidationError, match="FIELD=VALUE"):
-        ablation.main(["d.csv", "--out", str(tmp_path), "--set", "nbs"])
+def test_ablation_recipe_overrides_reach_the_train_config():
+    recipe = AblationRecipe(epochs=3, overrides={"nbs": 8, "zoom": 0.5, "lr0": 0.001})
+    cfg = recipe.train_config(data="d.csv", variant="mbla-yolo", out="o", classes=[1], progress=False)
+    assert (cfg.nbs, cfg.augment.zoom, cfg.lr0, cfg.epochs, cfg.classes) == (8, 0.5, 0.001, 3, (1,))
+    with pytest.raises(ablation.ValidationError, match="unknown field"):
+        AblationRecipe(overrides={"nbz": 8}).train_config(data="d.csv", variant="mbla-yolo", out="o", classes=None,
+                                                          progress=False)
 
 
 def test_committed_ablation_table_has_the_columns_notebook_02_shows():

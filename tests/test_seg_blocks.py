@@ -97,7 +97,7 @@ def test_bottleneck_residual_only_when_channels_match():
 
 
 def test_c3k2_param_count_matches_spec_layer2():
-    # MODEL_SPEC §1 layer 2: C3k2 32->64, n=1, c3k=False, e=0.25 -> 6,640 params
+    # YOLO11n-seg layer 2: C3k2 32->64, n=1, c3k=False, e=0.25 -> 6,640 params
     assert _nparams(C3k2(32, 64, 1, c3k=False, e=0.25)) == 6640
 
 
@@ -147,7 +147,7 @@ def test_dfl_weights_are_frozen():
 
 
 def test_mbconv_ese_param_count_matches_spec_layer2_fused():
-    # MODEL_SPEC §9.2: CKMB at layer 2 has 11,120 fused params
+    # CKMB at layer 2 has 11,120 fused params
     m = CKMB(32, 64, 1, e=0.25, attn="ese").eval()
     for mod in m.modules():
         if isinstance(mod, Conv):

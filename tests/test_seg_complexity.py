@@ -1,4 +1,4 @@
-"""Tests of sunkit.seg.complexity: both GFLOP conventions against the reference numbers of MODEL_SPEC §8-9."""
+"""Tests of sunkit.seg.complexity: both GFLOP conventions against the reference implementation's published counts."""
 
 import pytest
 

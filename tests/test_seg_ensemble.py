@@ -73,6 +73,7 @@ def _weights_file(path, model, **over):
 @torch.inference_mode()
 def test_save_ensemble_round_trips_through_load_weights_and_the_predictor(tmp_path):
     from sunkit.seg.predict import load_predictor
+    from sunkit.seg.predict_config import PredictConfig
     from sunkit.seg.weights import load_weights, read_weights_meta, save_ensemble
 
     a, b = _models(2, seed=5)
@@ -87,8 +88,8 @@ def test_save_ensemble_round_trips_through_load_weights_and_the_predictor(tmp_pa
     ref, _ = EnsembleSeg([load_weights(fa)[0], load_weights(fb)[0]]).eval()(x)
     got, _ = model(x)
     torch.testing.assert_close(got, ref)
-    pred = load_predictor(out, imgsz=64)
-    assert isinstance(pred.model, EnsembleSeg) and pred.zoom  # defaults follow the first member
+    pred = load_predictor(out, PredictConfig(imgsz=64))
+    assert isinstance(pred.model, EnsembleSeg) and pred.config.zoom  # defaults follow the first member
     res = pred.predict((torch.rand(48, 80, 3) * 255).to(torch.uint8).numpy())
     assert res.masks.shape == (2, 48, 80)
 

@@ -1,4 +1,4 @@
-"""Metrics against hand-computed cases (MODEL_SPEC §7)."""
+"""Metrics against hand-computed cases (COCO-style AP, 101-point interpolation)."""
 
 import numpy as np
 import pytest

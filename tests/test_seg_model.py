@@ -10,8 +10,8 @@ from sunkit.errors import ModelError  # noqa: E402
 from sunkit.seg.head import bbox2dist, dist2bbox, make_anchors  # noqa: E402
 from sunkit.seg.model import VARIANTS, build_model, list_variants  # noqa: E402
 
-# (variant, nc) -> (params, params_fused). yolo11n-seg: MODEL_SPEC §1 exact reference counts; the others:
-# MODEL_SPEC §9 figures (fused nc=1: CKMB 3,127,715, LADH 2,403,307 / 2,412,563 unfused, MBLA 2,696,259;
+# (variant, nc) -> (params, params_fused). yolo11n-seg: the reference implementation's exact counts; the others:
+# the MBLA-YOLO port's figures (fused nc=1: CKMB 3,127,715, LADH 2,403,307 / 2,412,563 unfused, MBLA 2,696,259;
 # nc=2 adds 195), all reproduced exactly.
 PINNED = {
     ("yolo11n-seg", 1): (2_842_803, 2_834_763),

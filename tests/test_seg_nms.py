@@ -1,4 +1,4 @@
-"""Torch-only NMS (MODEL_SPEC §6)."""
+"""Torch-only NMS (class-aware, score-sorted)."""
 
 import pytest
 import torch

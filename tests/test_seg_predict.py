@@ -1,85 +1,22 @@
-"""Letterbox geometry and the predictor round trip on label-perfect images (a stand-in model)."""
+"""sunkit.seg.predict: PredictConfig, the predictor round trip on label-perfect images (a stand-in
+model) and load_predictor."""
 
 import numpy as np
-import pandas as pd
 import pytest
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from sunkit.errors import ModelError
-from sunkit.io import (
-    Capture,
-    Intrinsics,
-    LabelInstance,
-    rasterize_labels,
-    read_labels,
-    read_samples,
-    write_capture,
-)
-from sunkit.seg.letterbox import (
-    boxes_to_letterbox,
-    letterbox,
-    letterbox_params,
-    points_from_letterbox,
-    points_to_letterbox,
-    scale_boxes,
-)
-from sunkit.seg.predict import Predictor, load_predictor, resample_logits, segment_samples
+from sunkit.errors import ModelError, ValidationError
+from sunkit.io import LabelInstance, rasterize_labels
+from sunkit.seg.letterbox import boxes_to_letterbox, letterbox
+from sunkit.seg.predict import Predictor, load_predictor
+from sunkit.seg.predict_config import PredictConfig
+
+#: The reference settings (no test-time flip, every mask at probability 0.5) the stand-in models assume.
+REFERENCE = PredictConfig(flip_tta=False, mask_threshold=0.5)
 
 H, W = 96, 128
-
-
-def test_letterbox_pads_and_scales_exactly():
-    # 2x2 blocks of constant colour shrink by exactly 1/2 under bilinear resizing
-    rng = np.random.default_rng(0)
-    blocks = rng.integers(0, 255, (40, 64, 3), dtype=np.uint8)
-    img = np.repeat(np.repeat(blocks, 2, 0), 2, 1)  # (80, 128, 3)
-    out, ratio, pad = letterbox(img, (64, 64))
-    assert out.shape == (64, 64, 3) and ratio == (0.5, 0.5) and pad == (0.0, 12.0)
-    np.testing.assert_array_equal(out[12:52], blocks)
-    assert (out[:12] == 114).all() and (out[52:] == 114).all()
-
-
-def test_letterbox_auto_pads_to_stride_multiple():
-    out, ratio, pad = letterbox(np.zeros((50, 70, 3), np.uint8), (320, 320), auto=True)
-    assert out.shape[0] % 32 == 0 and out.shape[1] == 320
-    (uh, uw), _, (top, bottom, left, right) = letterbox_params((50, 70), (320, 320), auto=True)
-    assert (uh + top + bottom, uw + left + right) == out.shape[:2] and pad == (float(left), float(top))
-
-
-def test_letterbox_no_scaleup_keeps_small_image():
-    out, ratio, pad = letterbox(np.full((20, 30, 3), 7, np.uint8), (64, 64), scaleup=False)
-    assert ratio == (1.0, 1.0) and pad == (17.0, 22.0)
-    assert (out[22:42, 17:47] == 7).all()
-
-
-def test_letterbox_inverse_mapping_round_trip():
-    _, ratio, pad = letterbox(np.zeros((50, 70, 3), np.uint8), (64, 64))
-    pts = np.array([[0.0, 0.0], [70.0, 50.0], [12.3, 45.6]])
-    np.testing.assert_allclose(points_from_letterbox(points_to_letterbox(pts, ratio, pad), ratio, pad), pts, atol=1e-12)
-    boxes = np.array([[1.5, 2.5, 60.0, 49.0]])
-    back = scale_boxes(boxes_to_letterbox(boxes, ratio, pad), ratio, pad, (50, 70))
-    np.testing.assert_allclose(back, boxes, atol=1e-12)
-    # the image's corners land on the content corners of the canvas
-    np.testing.assert_allclose(points_to_letterbox(pts[:2], ratio, pad), [[0.0, pad[1]], [64.0, 64.0 - pad[1]]], atol=1e-9)
-
-
-def test_resample_logits_linear_function_exact():
-    # logits linear in the original coordinates are reproduced exactly by bilinear resampling
-    h0, w0 = 50, 70
-    _, ratio, pad = letterbox(np.zeros((h0, w0, 3), np.uint8), (64, 64))
-    jj, ii = np.meshgrid(np.arange(16), np.arange(16))
-    x_orig = (4 * (jj + 0.5) - pad[0]) / ratio[0]
-    y_orig = (4 * (ii + 0.5) - pad[1]) / ratio[1]
-    x_line, y_line = 33.3, 21.7
-    logits = torch.tensor(np.stack([x_line - x_orig, y_line - y_orig]), dtype=torch.float64)
-    out = resample_logits(logits, ratio, pad, (h0, w0)).numpy()
-    cx = np.arange(w0) + 0.5
-    cy = np.arange(h0) + 0.5
-    np.testing.assert_array_equal(out[0] > 0, np.broadcast_to(cx < x_line, (h0, w0)))
-    np.testing.assert_array_equal(out[1] > 0, np.broadcast_to((cy < y_line)[:, None], (h0, w0)))
-    np.testing.assert_allclose(out[0][:, 5:-5], np.broadcast_to(x_line - cx[5:-5], (h0, w0 - 10)), atol=1e-9)
 
 
 class ColourModel(nn.Module):
@@ -129,7 +66,7 @@ def _predictor(imgsz=128, extra=(), **kw):
     box0 = boxes_to_letterbox(np.array([[28.0, 22.0, 72.0, 66.0]]), ratio, pad)[0].tolist()
     box1 = boxes_to_letterbox(np.array([[78.0, 28.0, 122.0, 64.0]]), ratio, pad)[0].tolist()
     dets = [(box0, 0, 0.9, 0), (box1, 1, 0.8, 1), *extra]
-    return Predictor(ColourModel(dets), imgsz=imgsz, auto=False, **kw), ratio, pad
+    return Predictor(ColourModel(dets), REFERENCE.replace(imgsz=imgsz, auto=False, **kw)), ratio, pad
 
 
 def _iou(a, b):
@@ -187,92 +124,22 @@ def test_predictor_class_mapping_for_single_task_model():
     color, gt, _ = _scene()
     _, ratio, pad = letterbox(np.zeros((H, W, 3), np.uint8), (128, 128))
     box1 = boxes_to_letterbox(np.array([[78.0, 28.0, 122.0, 64.0]]), ratio, pad)[0].tolist()
-    pred = Predictor(ColourModel([(box1, 0, 0.8, 1)], nc=1), imgsz=128, auto=False, classes=[1])
+    pred = Predictor(ColourModel([(box1, 0, 0.8, 1)], nc=1), REFERENCE.replace(imgsz=128, auto=False, classes=[1]))
     res = pred.predict(color)
     assert not res.masks[0].any() and _iou(res.masks[1], gt[1]) > 0.97
 
 
 def test_predictor_no_detection_gives_empty_masks():
     color, _, _ = _scene()
-    pred = Predictor(ColourModel([([0.0, 0.0, 10.0, 10.0], 0, 0.01, 0)]), imgsz=128)
+    pred = Predictor(ColourModel([([0.0, 0.0, 10.0, 10.0], 0, 0.01, 0)]), REFERENCE.replace(imgsz=128))
     res = pred.predict(color)
     assert res.masks.shape == (2, H, W) and not res.masks.any()
     assert res.to_label_instances() == [] and res.boxes.shape == (0, 4)
 
 
-def test_segment_samples_writes_predictions_and_manifest(tmp_path):
-    color, _, _ = _scene()
-    data = tmp_path / "data"
-    data.mkdir()
-    intr = Intrinsics(width=W, height=H, fx=100.0, fy=100.0, cx=64.0, cy=48.0)
-    depth = np.full((H, W), 500, np.uint16)
-    rows = []
-    for pid in ("p1", "p2"):
-        write_capture(Capture(color, depth, intr), data / f"{pid}_c.png", data / f"{pid}_d.png", data / f"{pid}.json")
-        rows.append({"plant_id": pid, "view": "front", "color": f"{pid}_c.png", "depth": f"{pid}_d.png",
-                     "intrinsics": f"{pid}.json", "labels": "", "split": "test", "note": pid})
-    rows.append({"plant_id": "p3", "view": "front", "color": "missing.png", "depth": "p1_d.png",
-                 "intrinsics": "p1.json", "labels": "", "split": "test", "note": "x"})
-    pd.DataFrame(rows).to_csv(data / "samples.csv", index=False)
-    pred, _, _ = _predictor()
-    out = segment_samples(data / "samples.csv", tmp_path / "seg", predictor=pred, progress=False)
-    assert out == tmp_path / "seg" / "samples.csv"
-    df = read_samples(out)
-    assert df["color"].tolist()[:2] == [str(data / "p1_c.png"), str(data / "p2_c.png")]
-    assert df["note"].tolist() == ["p1", "p2", "x"]
-    labels = read_labels(df["labels"][0])
-    assert [i.cls for i in labels] == [0, 1, 1] and labels[0].conf == pytest.approx(0.9)
-    assert df["labels"][2] == "" and "missing.png" in df["segment_error"][2]
-    assert (tmp_path / "seg" / "provenance.json").is_file()
-
-
 def test_load_predictor_missing_weights_raises(tmp_path):
     with pytest.raises(ModelError, match="nope.pt: segmentation weights not found"):
         load_predictor(tmp_path / "nope.pt")
-
-
-def test_masks_in_boxes_equals_full_resample_then_crop():
-    from sunkit.seg.predict import crop_to_boxes, masks_in_boxes
-
-    g = torch.Generator().manual_seed(3)
-    _, ratio, pad = letterbox(np.zeros((50, 70, 3), np.uint8), (64, 64))
-    logits = torch.randn(3, 16, 16, generator=g, dtype=torch.float64)
-    boxes = torch.tensor([[3.2, 4.7, 40.1, 30.5], [0.0, 0.0, 70.0, 50.0], [60.0, 45.0, 61.0, 45.2]], dtype=torch.float64)
-    full = crop_to_boxes(resample_logits(logits, ratio, pad, (50, 70)), boxes) > 0
-    np.testing.assert_array_equal(masks_in_boxes(logits, boxes, ratio, pad, (50, 70)), full.numpy())
-
-
-def test_masks_in_boxes_thresholds_and_soft_probabilities_agree():
-    from sunkit.seg.predict import crop_to_boxes, masks_in_boxes
-
-    g = torch.Generator().manual_seed(4)
-    _, ratio, pad = letterbox(np.zeros((50, 70, 3), np.uint8), (64, 64))
-    logits = torch.randn(3, 16, 16, generator=g, dtype=torch.float64)
-    boxes = torch.tensor([[3.2, 4.7, 40.1, 30.5], [0.0, 0.0, 70.0, 50.0], [60.0, 45.0, 61.0, 45.2]], dtype=torch.float64)
-    prob = torch.sigmoid(resample_logits(logits, ratio, pad, (50, 70)))
-    thr = np.array([0.3, 0.7, 0.5])
-    full = crop_to_boxes((prob > torch.tensor(thr)[:, None, None]).double(), boxes) > 0
-    out, soft = masks_in_boxes(logits, boxes, ratio, pad, (50, 70), thresholds=thr, soft=[0, 1, 2])
-    np.testing.assert_array_equal(out, full.numpy())
-    assert sorted(soft) == [0, 1]  # the third box holds no pixel centre
-    r0, c0, p = soft[1]
-    assert (r0, c0, p.shape) == (0, 0, (50, 70)) and p.dtype == np.float32
-    np.testing.assert_allclose(p, prob[1].numpy(), atol=1e-6)
-    r0, c0, p = soft[0]
-    assert (r0, c0) == (5, 3)
-    np.testing.assert_array_equal(p > thr[0], out[0][r0:r0 + p.shape[0], c0:c0 + p.shape[1]])
-    assert out[0].sum() == (p > thr[0]).sum()  # nothing outside the box
-
-
-def test_guided_filter_snaps_blurred_mask_to_image_edge():
-    from sunkit.seg.predict import guided_filter
-
-    guide = np.zeros((40, 60, 3), np.uint8)
-    guide[:, 27:] = 255  # image edge between columns 26 and 27
-    ramp = np.clip((np.arange(60) - 20) / 16.0, 0, 1).astype(np.float32)  # 0.5 crossing at column 28
-    out = guided_filter(guide, np.broadcast_to(ramp, (40, 60)).copy(), radius_px=6, eps=1e-4)
-    assert (np.nonzero(out[20] > 0.5)[0][0]) == 27
-    assert not (ramp > 0.5)[27]
 
 
 def test_predictor_refine_classes_leaves_other_classes_unchanged():
@@ -281,3 +148,34 @@ def test_predictor_refine_classes_leaves_other_classes_unchanged():
     refined = _predictor(refine_classes=(0,))[0].predict(color)
     np.testing.assert_array_equal(refined.masks[1], plain.masks[1])
     assert _iou(refined.masks[0], gt[0]) >= _iou(plain.masks[0], gt[0]) - 0.01
+
+
+def test_predict_config_defaults_are_the_deployed_settings_and_validate():
+    cfg = PredictConfig()
+    assert cfg.flip_tta is True and cfg.mask_threshold == (0.5, 0.6) and cfg.refiner == "auto"
+    assert (cfg.imgsz, cfg.zoom, cfg.conf, cfg.iou, cfg.max_det, cfg.merge) == (None, None, 0.25, 0.7, 300, "best")
+    with pytest.raises(ValidationError, match="merge"):
+        PredictConfig(merge="mean")
+    with pytest.raises(ValidationError, match="imgsz"):
+        PredictConfig(imgsz=100)
+    with pytest.raises(ValidationError, match="conf"):
+        PredictConfig(conf=1.5)
+    with pytest.raises(ValidationError, match="imgsz"):
+        cfg.replace(imgsz=31)  # replace validates again
+    with pytest.raises(AttributeError):
+        cfg.conf = 0.5  # frozen
+
+
+def test_predict_config_to_dict_is_json_ready_and_whole():
+    import dataclasses
+    import json
+
+    d = PredictConfig(refine_classes=[0], classes=[1], mask_threshold=0.4).to_dict()
+    assert set(d) == {f.name for f in dataclasses.fields(PredictConfig)}
+    assert d["mask_threshold"] == [0.4, 0.4] and d["refine_classes"] == [0] and d["classes"] == [1]
+    assert json.loads(json.dumps(d)) == d
+
+
+def test_predictor_config_records_what_it_runs_with():
+    pred = Predictor(ColourModel([]), PredictConfig())
+    assert pred.config.imgsz == 640 and pred.config.zoom is False and pred.config.refiner is None

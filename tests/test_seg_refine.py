@@ -1,14 +1,14 @@
 """sunkit.seg.refine: the second-stage disc-edge refiner, its place in the predictor, its training
-data and its training."""
+data (cache) and its training, and the ``sunkit refine`` commands."""
 
 import numpy as np
 import pandas as pd
 import pytest
 import torch
-from test_seg_zoom import ContentModel, _iou, _thin_rim_scene
+from test_seg_zoom import REFERENCE, ContentModel, _iou, _thin_rim_scene
 
 from sunkit.errors import ModelError, ValidationError
-from sunkit.seg.predict import DEFAULT_WEIGHTS, Predictor
+from sunkit.seg.predict import Predictor
 from sunkit.seg.refine import (
     EDGE,
     SURFACE,
@@ -19,12 +19,13 @@ from sunkit.seg.refine import (
     save_refiner,
     train_refiner,
 )
+from sunkit.seg.weights import DEFAULT_WEIGHTS
 
 
 def test_predict_crop_probabilities_threshold_to_the_masks():
     color, _, _ = _thin_rim_scene()
     for flip in (False, True):
-        pred = Predictor(ContentModel(), imgsz=128, zoom=True, flip_tta=flip, mask_threshold=(0.5, 0.6))
+        pred = Predictor(ContentModel(), REFERENCE.replace(imgsz=128, zoom=True, flip_tta=flip, mask_threshold=(0.5, 0.6)))
         cp = pred.predict_crop(color)
         assert cp.crop.shape[:2] == cp.probs[SURFACE].shape == cp.probs[EDGE].shape
         for cls, thr in ((SURFACE, 0.5), (EDGE, 0.6)):
@@ -34,8 +35,8 @@ def test_predict_crop_probabilities_threshold_to_the_masks():
         x0, y0 = cp.origin
         s = cp.crop.shape[0]
         assert np.array_equal(full.masks[EDGE][y0:y0 + s, x0:x0 + s], cp.result.masks[EDGE])
-    assert Predictor(ContentModel(), imgsz=128).predict_crop(color) is None  # no zoom, no crop
-    assert Predictor(ContentModel(), imgsz=128, zoom=True).predict_crop(np.zeros_like(color)) is None
+    assert Predictor(ContentModel(), REFERENCE.replace(imgsz=128)).predict_crop(color) is None  # no zoom, no crop
+    assert Predictor(ContentModel(), REFERENCE.replace(imgsz=128, zoom=True)).predict_crop(np.zeros_like(color)) is None
 
 
 def test_untrained_refiner_keeps_the_model_mask():
@@ -49,8 +50,8 @@ def test_untrained_refiner_keeps_the_model_mask():
     assert np.array_equal(logits > 0, p > 0.5)
     assert ref.refine_logits(crop, {SURFACE: p}) is None  # no edge found: nothing to refine
     color, _, _ = _thin_rim_scene()
-    base = Predictor(ContentModel(), imgsz=128, zoom=True).predict(color)
-    with_ref = Predictor(ContentModel(), imgsz=128, zoom=True, refiner=EdgeRefiner(width=4, size=112)).predict(color)
+    base = Predictor(ContentModel(), REFERENCE.replace(imgsz=128, zoom=True)).predict(color)
+    with_ref = Predictor(ContentModel(), REFERENCE.replace(imgsz=128, zoom=True), refiner=EdgeRefiner(width=4, size=112)).predict(color)
     assert np.array_equal(with_ref.masks[SURFACE], base.masks[SURFACE])  # only the edge is touched
     assert _iou(with_ref.masks[EDGE], base.masks[EDGE]) > 0.9  # the 8 px band resized to 112 px and back
     assert with_ref.scores.tolist() == base.scores.tolist()
@@ -64,8 +65,8 @@ def test_refiner_replaces_the_edge_mask_and_its_box():
             return torch.logit(torch.roll(x[:, 4:5], -6, dims=2).clamp(1e-4, 1 - 1e-4))
 
     color, _, _ = _thin_rim_scene()
-    base = Predictor(ContentModel(), imgsz=128, zoom=True).predict(color)
-    moved = Predictor(ContentModel(), imgsz=128, zoom=True, refiner=Shift(width=4, size=64)).predict(color)
+    base = Predictor(ContentModel(), REFERENCE.replace(imgsz=128, zoom=True)).predict(color)
+    moved = Predictor(ContentModel(), REFERENCE.replace(imgsz=128, zoom=True), refiner=Shift(width=4, size=64)).predict(color)
     rows_b = np.flatnonzero(base.masks[EDGE].any(1))
     rows_m = np.flatnonzero(moved.masks[EDGE].any(1))
     # the crop is 112 px for 64 refiner px: 6 px there are 10.5 px here
@@ -76,7 +77,7 @@ def test_refiner_replaces_the_edge_mask_and_its_box():
 
 def test_refiner_needs_zoom_and_checks_its_settings():
     with pytest.raises(ValidationError, match="zoom"):
-        Predictor(ContentModel(), imgsz=128, refiner=EdgeRefiner(width=4, size=64))
+        Predictor(ContentModel(), REFERENCE.replace(imgsz=128), refiner=EdgeRefiner(width=4, size=64))
     with pytest.raises(ValidationError, match="size"):
         EdgeRefiner(size=50)
     with pytest.raises(ValidationError, match="threshold"):
@@ -146,7 +147,10 @@ def test_build_cache_on_synthetic_scenes_keeps_going_past_a_bad_row(tmp_path):
     df = df.iloc[:4].copy()
     df.loc[df.index[0], "labels"] = str(tmp_path / "missing_labels.txt")
     df.to_csv(tmp_path / "samples.csv", index=False)
-    out = build_cache(tmp_path / "samples.csv", tmp_path / "cache.npz", size=64, progress=False)
+    from sunkit.seg.predict import load_predictor
+
+    out = build_cache(tmp_path / "samples.csv", tmp_path / "cache.npz", load_predictor(DEFAULT_WEIGHTS),
+                      weights=DEFAULT_WEIGHTS, size=64, progress=False)
     d = np.load(out)
     assert d["x"].shape == (3, 5, 64, 64) and d["y"].shape == (3, 2, 64, 64)  # row 0 skipped, 3 kept
     assert list(d["plant_id"]) == list(df["plant_id"].iloc[1:])
@@ -161,6 +165,7 @@ def test_auto_refiner_only_with_the_weights_it_was_trained_on(tmp_path, monkeypa
     import sunkit.seg.predict as predict
     from sunkit.provenance import hash_file
     from sunkit.seg.model import build_model
+    from sunkit.seg.predict_config import PredictConfig
     from sunkit.seg.weights import save_weights
 
     w1, w2 = tmp_path / "w1.pt", tmp_path / "w2.pt"
@@ -174,15 +179,15 @@ def test_auto_refiner_only_with_the_weights_it_was_trained_on(tmp_path, monkeypa
     monkeypatch.setattr(predict, "DEFAULT_REFINER", ref)
     assert predict.load_predictor(w1).refiner.source == str(ref)
     assert predict.load_predictor(w2).refiner is None  # trained on other weights: not used
-    assert predict.load_predictor(w1, refiner=None).refiner is None
-    assert predict.load_predictor(w1, zoom=False).refiner is None  # the refiner works on the zoom crop
-    assert predict.load_predictor(w2, refiner=ref).refiner is not None  # asked for explicitly
+    assert predict.load_predictor(w1, PredictConfig(refiner=None)).refiner is None
+    assert predict.load_predictor(w1, PredictConfig(zoom=False)).refiner is None  # the refiner works on the zoom crop
+    assert predict.load_predictor(w2, PredictConfig(refiner=ref)).refiner is not None  # asked for explicitly
     monkeypatch.setattr(predict, "DEFAULT_REFINER", tmp_path / "absent.pt")
     assert predict.load_predictor(w1).refiner is None
 
 
 def test_refiner_loss_by_hand():
-    from sunkit.seg.refine import _loss
+    from sunkit.seg.refine.training import _loss
 
     t = torch.zeros(2, 1, 4, 4)
     t[0, 0, :2] = 1.0  # 8 edge pixels in the first crop, none in the second
@@ -197,7 +202,7 @@ def test_refiner_loss_by_hand():
 
 
 def test_refiner_tversky_weights_false_positives():
-    from sunkit.seg.refine import _loss
+    from sunkit.seg.refine.training import _loss
 
     t = torch.zeros(1, 1, 4, 4)
     t[0, 0, :2] = 1.0  # 8 positives, 8 negatives

@@ -4,14 +4,17 @@ import time
 
 import pytest
 import torch
-from seg_train_helpers import make_dataset
+import yaml
+from seg_train_helpers import legacy_checkpoint, make_dataset
 
-from sunkit.errors import ModelError, ValidationError
+from sunkit.errors import ModelError
+from sunkit.seg.augment import AugmentConfig
 from sunkit.seg.data import SegDataset, collate
 from sunkit.seg.loss import SegmentationLoss
 from sunkit.seg.model import build_model
-from sunkit.seg.train import TrainConfig, export_weights, train
-from sunkit.seg.weights import load_weights
+from sunkit.seg.train import train
+from sunkit.seg.train_config import TrainConfig
+from sunkit.seg.weights import export_weights, load_weights
 
 
 @pytest.fixture(scope="module")
@@ -34,17 +37,6 @@ def _cfg(samples, out, **kw):
     )
     base.update(kw)
     return TrainConfig(**base)
-
-
-def test_train_config_yaml_round_trip(tmp_path):
-    cfg = TrainConfig(data="x.csv", epochs=7, classes=[1], cos_lr=True)
-    back = TrainConfig.from_yaml(cfg.to_yaml(tmp_path / "c.yaml"))
-    assert back == cfg
-
-
-def test_train_config_unknown_field_raises():
-    with pytest.raises(ValidationError, match="unknown field"):
-        TrainConfig.from_dict({"data": "x.csv", "epoch": 3})
 
 
 def test_overfit_one_batch_loss_halves_in_30_steps(samples):
@@ -70,8 +62,11 @@ def test_train_one_epoch_smoke_writes_checkpoint_and_log(samples, tmp_path):
     best = train(_cfg(samples, tmp_path / "run", val=True))
     assert time.perf_counter() - t0 < 60
     ckpt = torch.load(tmp_path / "run" / "last.pt", weights_only=True)
-    assert ckpt["epoch"] == 1 and ckpt["config"]["optimizer"] == "AdamW"
-    assert {"sunkit_version", "git_revision", "ema", "optimizer"} <= set(ckpt)
+    # the config stays as given; what `auto` chose is in the resolved record beside it
+    assert ckpt["epoch"] == 1 and ckpt["resolved"]["optimizer"] == "AdamW" and ckpt["config"]["optimizer"] == "auto"
+    assert {"sunkit_version", "git_revision", "ema", "optimizer", "config", "resolved"} <= set(ckpt)
+    assert TrainConfig.from_yaml(tmp_path / "run" / "config.yaml") == _cfg(samples, tmp_path / "run", val=True)
+    assert yaml.safe_load((tmp_path / "run" / "resolved.yaml").read_text()) == ckpt["resolved"]
     log = (tmp_path / "run" / "results.csv").read_text().splitlines()
     assert len(log) == 2 and "val/mask_map50" in log[0] and "train/seg_loss" in log[0]
     assert best.name in ("best.pt", "last.pt")
@@ -88,6 +83,78 @@ def test_train_resume_reaches_the_uninterrupted_state(samples, tmp_path):
     for key in ("model", "ema"):
         for name, t in a[key].items():
             assert torch.allclose(t.float(), b[key][name].float(), atol=1e-6), (key, name)
+
+
+def _flat_state(ckpt: dict) -> dict:
+    """Every tensor of a checkpoint's model, EMA and optimizer state, by a dotted name."""
+    out = {f"model.{k}": t for k, t in ckpt["model"].items()} | {f"ema.{k}": t for k, t in ckpt["ema"].items()}
+    for i, state in ckpt["optimizer"]["state"].items():
+        out |= {f"optimizer.{i}.{k}": t for k, t in state.items() if isinstance(t, torch.Tensor)}
+    return out
+
+
+def _assert_same_state(a: dict, b: dict) -> None:
+    """The same weights, EMA and optimizer state, bit for bit."""
+    sa, sb = _flat_state(a), _flat_state(b)
+    assert sa.keys() == sb.keys()
+    for name, t in sa.items():
+        assert torch.equal(t, sb[name]), name
+    assert a["ema_updates"] == b["ema_updates"] and torch.equal(a["torch_rng"], b["torch_rng"])
+
+
+def test_train_resume_of_a_legacy_checkpoint_reaches_the_uninterrupted_state(samples, tmp_path):
+    # checkpoints of older code keep a flat config with the resolved values written into it
+    # (`_resolved`, optimizer and epochs); resuming one gives the same weights, bit for bit
+    train(_cfg(samples, tmp_path / "full", epochs=2, close_mosaic=1))
+    train(_cfg(samples, tmp_path / "cut", epochs=2, close_mosaic=1), stop_after_epochs=1)
+    last = tmp_path / "cut" / "last.pt"
+    old = legacy_checkpoint(torch.load(last, weights_only=True))
+    assert "resolved" not in old and "_resolved" in old["config"] and "augment" not in old["config"]
+    torch.save(old, last)
+    # the call's config only contributes device, workers, threads and progress on resume
+    train(TrainConfig(data="elsewhere.csv", out=str(tmp_path / "cut"), resume=True, workers=0, threads=1,
+                      progress=False))
+    a = torch.load(tmp_path / "full" / "last.pt", weights_only=True)
+    b = torch.load(last, weights_only=True)
+    assert b["epoch"] == 2 and b["resolved"] == a["resolved"]
+    # the older config had the resolved optimizer written into it; it is kept as it was
+    written = {k: a["resolved"][k] for k in ("optimizer", "lr0", "momentum", "warmup_bias_lr")}
+    assert b["config"] == a["config"] | written | {"resume": True, "out": str(tmp_path / "cut")}
+    _assert_same_state(a, b)
+
+
+def test_train_resume_keeps_the_resolved_epoch_count(samples, tmp_path):
+    # a run whose time budget fixed 2 of at most 3 epochs: the config keeps 3, the resolved record 2,
+    # and a resumed run follows the record (the first epoch is the same under a 2- or 3-epoch schedule)
+    train(_cfg(samples, tmp_path / "full", epochs=2, close_mosaic=1))
+    train(_cfg(samples, tmp_path / "cut", epochs=3, close_mosaic=1, time_budget_min=1000.0), stop_after_epochs=1)
+    last = tmp_path / "cut" / "last.pt"
+    ckpt = torch.load(last, weights_only=True)
+    assert ckpt["resolved"]["epochs"] == 3 and ckpt["resolved"]["first_epoch_s"] > 0
+    ckpt["resolved"]["epochs"] = 2
+    torch.save(ckpt, last)
+    train(_cfg(samples, tmp_path / "cut", resume=True))
+    a = torch.load(tmp_path / "full" / "last.pt", weights_only=True)
+    b = torch.load(last, weights_only=True)
+    assert b["epoch"] == 2 and b["config"]["epochs"] == 3
+    assert b["resolved"]["epochs"] == 2 and b["resolved"]["first_epoch_s"] == ckpt["resolved"]["first_epoch_s"]
+    _assert_same_state(a, b)
+
+
+def test_train_time_budget_fixes_the_epochs_in_the_resolved_record(samples, tmp_path):
+    train(_cfg(samples, tmp_path / "budget", epochs=3, time_budget_min=1e-4))  # far too short: 1 epoch
+    c = torch.load(tmp_path / "budget" / "last.pt", weights_only=True)
+    assert c["epoch"] == 1 and c["config"]["epochs"] == 3 and c["config"]["time_budget_min"] == 1e-4
+    assert c["resolved"]["epochs"] == 1 and c["resolved"]["first_epoch_s"] > 0
+    assert TrainConfig.from_yaml(tmp_path / "budget" / "config.yaml").epochs == 3
+    assert yaml.safe_load((tmp_path / "budget" / "resolved.yaml").read_text())["epochs"] == 1
+
+
+def test_export_of_a_zoom_run_records_its_augmentation(samples, tmp_path):
+    train(_cfg(samples, tmp_path / "run", augment=AugmentConfig(zoom=0.5)))
+    path = export_weights(tmp_path / "run" / "last.pt", tmp_path / "w.pt")
+    _, meta = load_weights(path)
+    assert TrainConfig.from_dict(meta["train_config"]).augment.zoom == 0.5
 
 
 def test_train_resume_without_checkpoint_raises(samples, tmp_path):
@@ -117,17 +184,6 @@ def test_export_weights_is_fp16_and_loads(samples, tmp_path):
     assert preds.shape[1] == 4 + 1 + 32
 
 
-def test_train_config_replace_validates_the_new_value():
-    cfg = TrainConfig(data="x.csv")
-    assert cfg.replace(epochs=3).epochs == 3 and cfg.epochs == 100
-    with pytest.raises(ValidationError, match="imgsz"):
-        cfg.replace(imgsz=100)
-    with pytest.raises(ValidationError, match="field blur expected a probability"):
-        cfg.replace(blur=1.5)
-    with pytest.raises(ValidationError, match="field noise expected a number >= 0"):
-        cfg.replace(noise=-1.0)
-
-
 def test_train_init_weights_starts_from_the_given_weights(samples, tmp_path):
     from sunkit.seg.weights import load_weights
 
@@ -137,7 +193,7 @@ def test_train_init_weights_starts_from_the_given_weights(samples, tmp_path):
     train(_cfg(samples, tmp_path / "b", init_weights=str(tmp_path / "a" / "last.pt"), optimizer="AdamW",
                lr0=0.0, warmup_epochs=0.0))
     ckpt = torch.load(tmp_path / "b" / "last.pt", weights_only=True)
-    assert len(ckpt["config"]["_resolved"]["init_weights_sha256"]) == 64
+    assert len(ckpt["resolved"]["init_weights_sha256"]) == 64
     start = dict(init.named_parameters())
     for name, t in ckpt["model"].items():
         if name in start:
@@ -160,31 +216,3 @@ def test_train_init_weights_from_an_ensemble_raises(samples, tmp_path):
     ens = save_ensemble([tmp_path / "a" / "last.pt", tmp_path / "a" / "last.pt"], tmp_path / "ens.pt")
     with pytest.raises(ModelError, match="an ensemble cannot initialise a training run"):
         train(_cfg(samples, tmp_path / "b", init_weights=str(ens)))
-
-
-def test_shipped_recipes_are_valid_and_chain_their_stages():
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1] / "sunkit" / "weights"
-    stage1 = TrainConfig.from_yaml(root / "mbla-yolo.stage1.train.yaml")
-    stage2 = TrainConfig.from_yaml(root / "mbla-yolo.train.yaml")
-    stage3 = TrainConfig.from_yaml(root / "mbla-yolo.stage3.train.yaml")
-    stage5 = TrainConfig.from_yaml(root / "mbla-yolo.stage5.train.yaml")
-    stage6 = TrainConfig.from_yaml(root / "mbla-yolo.stage6b.train.yaml")
-    assert stage1.init_weights is None
-    # each stage starts from the previous stage's export, as `make weights` writes them
-    assert stage2.init_weights == "runs/train_mbla/mbla-yolo-stage1.pt"
-    assert stage3.init_weights == "runs/train_zoom/mbla-yolo-stage2.pt"
-    assert stage5.init_weights == f"{stage3.out}/mbla-yolo-stage3.pt"
-    assert stage6.init_weights == f"{stage5.out}/mbla-yolo-stage5.pt"
-    make = (root.parents[1] / "Makefile").read_text()
-    assert "export_weights('runs/train_zoom/last.pt', 'runs/train_zoom/mbla-yolo-stage2.pt')" in make
-    assert f"export_weights('{stage3.out}/last.pt', '{stage5.init_weights}')" in make
-    assert f"export_weights('{stage5.out}/last.pt', '{stage6.init_weights}')" in make
-    assert f"export_weights('{stage6.out}/last.pt', 'sunkit/weights/mbla-yolo.pt')" in make
-    # the stages run in this order, each written before the next one reads it
-    order = [make.index(f"--config sunkit/weights/mbla-yolo.{n}.yaml") for n in
-             ("stage1.train", "train", "stage3.train", "stage5.train", "stage6b.train")]
-    assert order == sorted(order)
-    assert len({stage2.out, stage3.out, stage5.out, stage6.out}) == 4
-    assert all(s.zoom > 0 and s.time_budget_min is None for s in (stage3, stage5, stage6)) and stage2.zoom > 0

@@ -1,5 +1,5 @@
-"""Two-pass (zoom) segmentation: the crop geometry, the zoom training samples, the predictor's second
-pass and the full-resolution validation of a predictor."""
+"""Two-pass (zoom) segmentation: the zoom training samples, the predictor's second pass and the
+full-resolution validation of a predictor."""
 
 import numpy as np
 import pandas as pd
@@ -11,24 +11,16 @@ from torch import nn
 from sunkit.errors import ValidationError
 from sunkit.io import Capture, Intrinsics, LabelInstance, rasterize_labels, write_capture, write_labels
 from sunkit.seg.augment import AugmentConfig, zoom_sample
-from sunkit.seg.letterbox import crop_square
-from sunkit.seg.predict import Predictor, SegResult, _paste, head_box
-from sunkit.seg.train import TrainConfig
+from sunkit.seg.predict import Predictor
+from sunkit.seg.predict_config import PredictConfig
+from sunkit.seg.result import SegResult
+from sunkit.seg.train_config import TrainConfig
 from sunkit.seg.val import validate_predictor
 
+#: The reference settings (no test-time flip, every mask at probability 0.5) the stand-in models assume.
+REFERENCE = PredictConfig(flip_tta=False, mask_threshold=0.5)
+
 H0, W0 = 480, 640
-
-
-def test_crop_square_maps_pixels_and_fills_outside():
-    img = np.arange(H0 * W0 * 3, dtype=np.uint32).reshape(H0, W0, 3).astype(np.uint8)
-    crop, (x0, y0) = crop_square(img, (100.3, 200.0), 50.4)
-    assert crop.shape == (50, 50, 3) and (x0, y0) == (75, 175)
-    np.testing.assert_array_equal(crop, img[175:225, 75:125])
-    # a square leaving the image at the top-left: the outside is grey, the inside still maps exactly
-    crop, (x0, y0) = crop_square(img, (5.0, 10.0), 40)
-    assert (x0, y0) == (-15, -10)
-    assert (crop[:10] == 114).all() and (crop[:, :15] == 114).all()
-    np.testing.assert_array_equal(crop[10:, 15:], img[0:30, 0:25])
 
 
 def _square(x0, y0, x1, y1):
@@ -63,10 +55,10 @@ def test_zoom_sample_without_instances_letterboxes():
 
 def test_train_config_rejects_bad_zoom_fields():
     with pytest.raises(ValidationError, match="zoom"):
-        TrainConfig(data="x.csv", zoom=1.5).validate()
+        TrainConfig(data="x.csv", augment=AugmentConfig(zoom=1.5)).validate()
     with pytest.raises(ValidationError, match="zoom_min"):
-        TrainConfig(data="x.csv", zoom=0.5, zoom_min=2.0, zoom_max=1.5).validate()
-    assert set(AugmentConfig.__dataclass_fields__) <= set(TrainConfig.__dataclass_fields__)
+        TrainConfig(data="x.csv", augment=AugmentConfig(zoom=0.5, zoom_min=2.0, zoom_max=1.5)).validate()
+    assert TrainConfig().augment == AugmentConfig()
 
 
 def _result(boxes, classes, scores, shape=(40, 40)):
@@ -81,25 +73,6 @@ def _result(boxes, classes, scores, shape=(40, 40)):
             masks[c] = inst[idx[0]]
     return SegResult(masks, np.array(boxes, float).reshape(-1, 4), np.array(scores, float),
                      np.array(classes, np.int64), inst)
-
-
-def test_head_box_joins_the_nearby_best_detection_of_each_class_only():
-    res = _result([[10, 10, 20, 20], [12, 19, 22, 24], [30, 30, 38, 38], [0, 0, 2, 2]], [0, 1, 1, 0],
-                  [0.9, 0.8, 0.7, 0.6])
-    np.testing.assert_allclose(head_box(res), [10, 10, 22, 24])
-    far = _result([[10, 10, 20, 20], [30, 30, 38, 38]], [0, 1], [0.9, 0.8])
-    np.testing.assert_allclose(head_box(far), [10, 10, 20, 20])
-    assert head_box(_result([], [], [])) is None
-
-
-def test_paste_moves_a_crop_result_into_the_image_and_cuts_the_outside():
-    crop = _result([[0, 0, 10, 10], [30, 30, 40, 40]], [0, 1], [0.9, 0.8], shape=(40, 40))
-    out = _paste(crop, (-5, 20), (50, 30))  # crop pixel (u, v) is image pixel (u - 5, v + 20)
-    assert out.masks.shape == (2, 50, 30)
-    np.testing.assert_array_equal(out.masks[0], np.pad(np.ones((10, 5), bool), ((20, 20), (0, 25))))
-    # the second detection lands at x 25..35, y 50..60: outside a 50-row image, so it is dropped
-    assert out.classes.tolist() == [0] and out.scores.tolist() == [0.9]
-    np.testing.assert_allclose(out.boxes, [[0, 20, 5, 30]])
 
 
 class ContentModel(nn.Module):
@@ -152,8 +125,8 @@ def _iou(a, b):
 
 def test_zoom_pass_recovers_a_rim_that_one_pass_loses():
     color, gt, _ = _thin_rim_scene()
-    one = Predictor(ContentModel(), imgsz=128).predict(color)
-    two = Predictor(ContentModel(), imgsz=128, zoom=True).predict(color)
+    one = Predictor(ContentModel(), REFERENCE.replace(imgsz=128)).predict(color)
+    two = Predictor(ContentModel(), REFERENCE.replace(imgsz=128, zoom=True)).predict(color)
     # one pass: the 8 px band is 1.6 px in the 128 px letterbox, under half a prototype cell
     assert not one.masks[1].any()
     assert _iou(two.masks[1], gt[1]) > 0.6
@@ -163,13 +136,13 @@ def test_zoom_pass_recovers_a_rim_that_one_pass_loses():
 
 
 def test_zoom_predictor_without_detection_returns_the_empty_first_pass():
-    res = Predictor(ContentModel(), imgsz=128, zoom=True).predict(np.zeros((H0, W0, 3), np.uint8))
+    res = Predictor(ContentModel(), REFERENCE.replace(imgsz=128, zoom=True)).predict(np.zeros((H0, W0, 3), np.uint8))
     assert len(res.scores) == 0 and not res.masks.any()
 
 
 def test_predictor_rejects_a_zoom_margin_below_one():
     with pytest.raises(ValidationError, match="zoom_margin"):
-        Predictor(ContentModel(), imgsz=128, zoom=True, zoom_margin=0.5)
+        Predictor(ContentModel(), REFERENCE.replace(imgsz=128, zoom=True, zoom_margin=0.5))
 
 
 def _write_scene(root):
@@ -186,14 +159,14 @@ def _write_scene(root):
 
 def test_validate_predictor_scores_full_resolution_masks(tmp_path):
     csv = _write_scene(tmp_path / "scene")
-    one = validate_predictor(Predictor(ContentModel(), imgsz=128, conf=0.001), csv)
-    two = validate_predictor(Predictor(ContentModel(), imgsz=128, conf=0.001, zoom=True), csv)
+    one = validate_predictor(Predictor(ContentModel(), REFERENCE.replace(imgsz=128, conf=0.001)), csv)
+    two = validate_predictor(Predictor(ContentModel(), REFERENCE.replace(imgsz=128, conf=0.001, zoom=True)), csv)
     assert one["n_images"] == 1 and one["n_instances"] == 2
     assert two["mask_map50_disc_surface"] == pytest.approx(0.995) and two["mask_map50_disc_edge"] == pytest.approx(0.995)
     # one pass: the rim's mask is empty, so the predictor drops that detection altogether
     assert one["mask_map50_disc_edge"] == 0.0 and one["box_map50_disc_edge"] == 0.0
     with pytest.raises(ValidationError, match="no labelled rows"):
-        validate_predictor(Predictor(ContentModel(), imgsz=128), csv, split="train")
+        validate_predictor(Predictor(ContentModel(), REFERENCE.replace(imgsz=128)), csv, split="train")
 
 
 class FirstPassOnlyModel(ContentModel):
@@ -210,8 +183,8 @@ class FirstPassOnlyModel(ContentModel):
 
 def test_zoom_predictor_falls_back_to_the_first_pass_when_the_crop_finds_nothing():
     color, gt, _ = _thin_rim_scene()
-    res = Predictor(FirstPassOnlyModel(), imgsz=128, zoom=True).predict(color)
-    one = Predictor(FirstPassOnlyModel(), imgsz=128).predict(color)
+    res = Predictor(FirstPassOnlyModel(), REFERENCE.replace(imgsz=128, zoom=True)).predict(color)
+    one = Predictor(FirstPassOnlyModel(), REFERENCE.replace(imgsz=128)).predict(color)
     assert len(res.scores) and np.array_equal(res.masks, one.masks)
 
 
@@ -235,19 +208,19 @@ class WeakFirstPassModel(ContentModel):
 
 def test_zoom_first_pass_places_the_crop_from_weak_detections_but_returns_only_confident_ones():
     color, gt, _ = _thin_rim_scene()
-    res = Predictor(WeakFirstPassModel(), imgsz=128, conf=0.25, zoom=True).predict(color)
+    res = Predictor(WeakFirstPassModel(), REFERENCE.replace(imgsz=128, conf=0.25, zoom=True)).predict(color)
     assert sorted(res.classes.tolist()) == [0, 1] and (res.scores > 0.25).all()
     assert _iou(res.masks[1], gt[1]) > 0.6
     # with the crop threshold at conf, the weak head is never magnified
-    off = Predictor(WeakFirstPassModel(), imgsz=128, conf=0.25, zoom=True, zoom_conf=0.25).predict(color)
+    off = Predictor(WeakFirstPassModel(), REFERENCE.replace(imgsz=128, conf=0.25, zoom=True, zoom_conf=0.25)).predict(color)
     assert len(off.scores) == 0 and not off.masks.any()
     # the crop finds nothing: the weak first-pass detections stay below conf, so nothing is returned
-    none = Predictor(WeakFirstPassModel(crop_finds=False), imgsz=128, conf=0.25, zoom=True).predict(color)
+    none = Predictor(WeakFirstPassModel(crop_finds=False), REFERENCE.replace(imgsz=128, conf=0.25, zoom=True)).predict(color)
     assert len(none.scores) == 0 and not none.masks.any()
-    low = Predictor(WeakFirstPassModel(crop_finds=False), imgsz=128, conf=0.05, zoom=True).predict(color)
+    low = Predictor(WeakFirstPassModel(crop_finds=False), REFERENCE.replace(imgsz=128, conf=0.05, zoom=True)).predict(color)
     assert low.classes.tolist() == [0] and low.masks[0].any()  # the thin rim is lost in one pass
     with pytest.raises(ValidationError, match="zoom_conf"):
-        Predictor(ContentModel(), imgsz=128, zoom=True, zoom_conf=1.5)
+        Predictor(ContentModel(), REFERENCE.replace(imgsz=128, zoom=True, zoom_conf=1.5))
 
 
 def test_validate_predictor_groups_the_metrics_by_view(tmp_path):
@@ -259,7 +232,7 @@ def test_validate_predictor_groups_the_metrics_by_view(tmp_path):
                   tmp_path / "scene" / "d2.png", tmp_path / "scene" / "i2.json")
     front = df.iloc[0].to_dict() | {"view": "front", "color": "c2.png", "depth": "d2.png", "intrinsics": "i2.json"}
     pd.concat([df, pd.DataFrame([front])]).to_csv(csv, index=False)
-    pred = Predictor(ContentModel(), imgsz=128, conf=0.001, zoom=True)
+    pred = Predictor(ContentModel(), REFERENCE.replace(imgsz=128, conf=0.001, zoom=True))
     every, by_view = validate_predictor(pred, csv, by="view")
     assert sorted(by_view) == ["front", "side"] and every == validate_predictor(pred, csv)
     assert by_view["side"]["mask_map50_disc_edge"] == pytest.approx(0.995) and by_view["side"]["n_images"] == 1
@@ -269,83 +242,57 @@ def test_validate_predictor_groups_the_metrics_by_view(tmp_path):
         validate_predictor(pred, csv, by="camera")
 
 
-# --- test-time flip -------------------------------------------------------------------------------
-
-
-class LeftHalfMaskModel(ContentModel):
-    """Boxes as ContentModel, but its red-mask prototype is switched off in the right half of the
-    input: a model that segments only one side of each region, as a biased real model may."""
-
-    def forward(self, x):
-        preds, proto = super().forward(x)
-        proto = proto.clone()
-        proto[:, 0, :, proto.shape[-1] // 2:] = -5.0
-        return preds, proto
-
-
-class MarkerModel(ContentModel):
-    """Finds the green region (class 1) only when a blue marker lies in the image's left half, i.e.
-    in the unmirrored run; scores it ``edge_score`` there."""
-
-    def __init__(self, edge_score: float):
-        super().__init__()
-        self.edge_score = edge_score
-
-    def forward(self, x):
-        preds, proto = super().forward(x)
-        preds = preds.clone()
-        blue = (x[0, 2] > 0.5) & (x[0, 0] < 0.5) & (x[0, 1] < 0.5)
-        cols = torch.nonzero(blue, as_tuple=True)[1]
-        left = len(cols) > 0 and cols.float().mean().item() < x.shape[3] / 2
-        preds[:, 5] = preds[:, 5].clamp(max=self.edge_score) if left else 0.0
-        return preds, proto
-
-
-def _marked_scene():
-    color, gt, labels = _thin_rim_scene()
-    color[200:260, 250:262] = (0, 0, 255)  # left of the head centre (x 300), inside the zoom crop
-    return color, gt
-
-
-def test_flip_tta_of_a_mirror_symmetric_model_matches_the_single_run():
-    color, gt, _ = _thin_rim_scene()
-    one = Predictor(ContentModel(), imgsz=128, zoom=True).predict(color)
-    tta = Predictor(ContentModel(), imgsz=128, zoom=True, flip_tta=True).predict(color)
-    assert tta.classes.tolist() == one.classes.tolist() and tta.scores == pytest.approx(one.scores)
-    np.testing.assert_allclose(tta.boxes, one.boxes, atol=1.0)
-    for c in (0, 1):
-        assert _iou(tta.masks[c], one.masks[c]) > 0.95 and _iou(tta.masks[c], gt[c]) > 0.6
-
-
-def test_flip_tta_averages_the_mirrored_probabilities_and_thresholds_them():
-    color, gt, _ = _thin_rim_scene()
-    cols = np.nonzero(gt[0].any(0))[0]
-    mid = (cols[0] + cols[-1] + 1) // 2
-    one = Predictor(LeftHalfMaskModel(), imgsz=128, zoom=True).predict(color)
-    assert not one.masks[0][:, mid + 4:].any()  # one run: the disc's right half is missing
-    low = Predictor(LeftHalfMaskModel(), imgsz=128, zoom=True, flip_tta=True, mask_threshold=(0.4, 0.5)).predict(color)
-    # each half is seen (p ~ 1) by one run and not (p ~ 0) by the other: mean ~ 0.5 > 0.4 -> both halves
-    assert _iou(low.masks[0], gt[0]) > 0.9 and _iou(low.masks[0], one.masks[0]) < 0.6
-    high = Predictor(LeftHalfMaskModel(), imgsz=128, zoom=True, flip_tta=True, mask_threshold=(0.6, 0.5)).predict(color)
-    assert not high.masks[0].any() and 0 not in high.classes.tolist()  # mean < 0.6 everywhere: dropped
-    assert _iou(high.masks[1], gt[1]) > 0.6  # the other class keeps its own threshold
-
-
-def test_flip_tta_scores_a_class_seen_by_one_run_as_half():
-    color, gt = _marked_scene()
-    base = Predictor(MarkerModel(0.8), imgsz=128, zoom=True).predict(color)
-    assert base.class_score(1) == pytest.approx(0.8)
-    tta = Predictor(MarkerModel(0.8), imgsz=128, zoom=True, flip_tta=True).predict(color)
-    assert tta.class_score(1) == pytest.approx(0.4) and tta.class_score(0) == pytest.approx(0.9)
-    assert _iou(tta.masks[1], base.masks[1]) > 0.95  # the mask of the one run that found it
-    weak = Predictor(MarkerModel(0.4), imgsz=128, zoom=True, flip_tta=True, conf=0.25).predict(color)
-    assert weak.class_score(1) is None and not weak.masks[1].any()  # 0.2 after fusion: below conf
-
-
 def test_predictor_rejects_bad_mask_thresholds():
     for bad in (0.0, 1.0, (0.5, 0.5, 0.5), (1.2,), (), float("nan")):
         with pytest.raises(ValidationError, match="mask_threshold"):
-            Predictor(ContentModel(), imgsz=128, mask_threshold=bad)
+            Predictor(ContentModel(), REFERENCE.replace(imgsz=128, mask_threshold=bad))
     # one value, as a float or a one-element sequence (a repeated CLI option given once), is every class's
-    assert Predictor(ContentModel(), imgsz=128, mask_threshold=(0.4,)).mask_threshold == (0.4, 0.4)
-    assert Predictor(ContentModel(), imgsz=128, mask_threshold=0.4).mask_threshold == (0.4, 0.4)
+    assert Predictor(ContentModel(), REFERENCE.replace(imgsz=128, mask_threshold=(0.4,))).config.mask_threshold == (0.4, 0.4)
+    assert Predictor(ContentModel(), REFERENCE.replace(imgsz=128, mask_threshold=0.4)).config.mask_threshold == (0.4, 0.4)
+
+
+class SurfaceOnlyModel(ContentModel):
+    """The two-class stand-in that never finds the edge (its class-1 score is 0)."""
+
+    def forward(self, x):
+        preds, proto = super().forward(x)
+        preds[:, 4 + 1] = 0.0
+        return preds, proto
+
+
+class EdgeOnlyModel(nn.Module):
+    """A single-task (one class) stand-in: green pixels are its only class, the disc edge."""
+
+    def __init__(self):
+        super().__init__()
+        self.two = ContentModel()
+
+    def forward(self, x):
+        preds, proto = self.two(x)
+        keep = torch.cat([torch.arange(4), torch.tensor([5]), torch.arange(6, 38)])
+        return preds[:, keep][:, :, 1:2], proto  # the green anchor, its class-1 score as the only class
+
+
+def test_edge_model_gives_the_disc_edge_of_the_zoom_crop_except_in_front_views():
+    color, gt, _ = _thin_rim_scene()
+    cfg = REFERENCE.replace(imgsz=128, zoom=True)
+    edge = Predictor(EdgeOnlyModel(), REFERENCE.replace(imgsz=128, classes=(1,)))
+    alone = Predictor(SurfaceOnlyModel(), cfg).predict(color)
+    assert not alone.masks[1].any()
+    both = Predictor(SurfaceOnlyModel(), cfg, edge=edge)
+    side = both.predict(color, view="side")
+    assert _iou(side.masks[1], gt[1]) > 0.6  # the edge model's mask, placed back into the image
+    np.testing.assert_array_equal(side.masks[0], alone.masks[0])  # the disc surface is the main model's
+    assert list(side.scores) == sorted(side.scores, reverse=True)
+    front = both.predict(color, view="front")
+    np.testing.assert_array_equal(front.masks, alone.masks)
+    assert both.config.edge_weights == "in memory"
+
+
+def test_edge_model_needs_zoom_and_a_single_edge_class():
+    edge = Predictor(EdgeOnlyModel(), REFERENCE.replace(imgsz=128, classes=(1,)))
+    with pytest.raises(ValidationError, match="needs zoom"):
+        Predictor(SurfaceOnlyModel(), REFERENCE.replace(imgsz=128), edge=edge)
+    with pytest.raises(ValidationError, match="single-task disc-edge"):
+        Predictor(SurfaceOnlyModel(), REFERENCE.replace(imgsz=128, zoom=True),
+                  edge=Predictor(ContentModel(), REFERENCE.replace(imgsz=128)))

@@ -1,4 +1,4 @@
-"""sunkit.stats.paper: the paper's Tables 4-5 as shared/PAPER_NUMBERS.md gives them."""
+"""sunkit.stats.paper: the paper's Tables 4-5 (Agriculture 2025, 15(21), 2180) as printed, in mm."""
 
 import numpy as np
 import pandas as pd

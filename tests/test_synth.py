@@ -1,4 +1,4 @@
-"""sunkit.synth: dataset contract, determinism, labels from geometry, cameras, preview."""
+"""sunkit.synth: dataset contract, determinism, labels from geometry, cameras."""
 
 import hashlib
 import json
@@ -9,7 +9,7 @@ import pytest
 
 from sunkit.errors import ValidationError
 from sunkit.io import rasterize_labels, read_capture, read_labels, read_measurements, read_samples
-from sunkit.synth import generate_dataset, preview, synthesize_plant
+from sunkit.synth import generate_dataset, synthesize_plant
 from sunkit.synth.camera import PRESETS, choose_preset
 from sunkit.synth.profiles import get_profile
 
@@ -181,14 +181,6 @@ def test_choose_preset_mixed_draws_every_camera():
     rng = np.random.default_rng(0)
     names = {choose_preset(rng, "mixed").name for _ in range(60)}
     assert names == set(PRESETS)
-
-
-def test_preview_returns_three_panels(dataset):
-    df = read_samples(dataset / "samples.csv")
-    row = df.iloc[1]
-    cap = read_capture(row.color, row.depth, row.intrinsics)
-    fig = preview(cap, row.labels)
-    assert len(fig.data) == 3
 
 
 

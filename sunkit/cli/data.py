@@ -1,4 +1,4 @@
-"""``sunkit synth``, ``sunkit dataset build|verify`` and ``sunkit demo``: data in."""
+"""``sunkit synth``, ``sunkit synth-crops``, ``sunkit dataset build|verify`` and ``sunkit demo``: data in."""
 
 from __future__ import annotations
 
@@ -28,6 +28,28 @@ def synth(
 
     out = generate_dataset(out_dir, n_plants=plants, seed=seed, camera=camera, profile=profile, progress=not quiet,
                            workers=workers)
+    typer.echo(f"wrote {out}")
+
+
+@app.command("synth-crops")
+@guarded
+def synth_crops(
+    out_dir: Annotated[Path, typer.Argument(help="Output folder (resumable: existing crops are kept).")],
+    crops: Annotated[int, typer.Option("--crops", min=1, help="Number of side-view crops.")] = 1000,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the plants (plant i as in `sunkit synth`).")] = 5000,
+    camera: Annotated[str, typer.Option("--camera", help="d435, d455, hd or mixed.")] = "mixed",
+    profile: Annotated[str, typer.Option("--profile", help="Parameter ranges profile.")] = "default",
+    thick_keep: Annotated[float, typer.Option(
+        "--thick-keep", min=0.0, max=1.0,
+        help="Keep a plant whose rim is at least 28 mm thick with this probability (thin rims over-represented).",
+    )] = 0.6,
+    quiet: Quiet = False,
+) -> None:
+    """Render side-view zoom crops (one per plant) to train the disc-edge model."""
+    from sunkit.synth.crops import CropSpec, write_crop_set
+
+    out = write_crop_set(out_dir, crops, CropSpec(seed=seed, camera=camera, profile=profile, thick_keep=thick_keep),
+                         progress=not quiet)
     typer.echo(f"wrote {out}")
 
 

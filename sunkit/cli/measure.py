@@ -7,6 +7,7 @@ from typing import Annotated
 
 import typer
 
+from sunkit.batch import DEFAULT_MASKS
 from sunkit.cli.app import Fuse, MaskSource, Quiet, app, guarded
 
 
@@ -15,7 +16,7 @@ from sunkit.cli.app import Fuse, MaskSource, Quiet, app, guarded
 def measure(
     samples_csv: Annotated[Path, typer.Argument(help="samples.csv manifest.")],
     out: Annotated[Path, typer.Option("--out", help="Output folder (views.csv, plants.csv).")],
-    masks: Annotated[MaskSource, typer.Option("--masks", help="Label polygons (oracle) or the model.")] = MaskSource.model,
+    masks: Annotated[MaskSource, typer.Option("--masks", help="Label polygons (oracle) or the model.")] = MaskSource(DEFAULT_MASKS),
     weights: Annotated[Path | None, typer.Option("--weights", help="Model weights (default: shipped).")] = None,
     fuse: Annotated[Fuse, typer.Option(
         "--fuse", help="front (front-view diameter, side as fallback; most accurate), mean (the paper's "
@@ -34,6 +35,9 @@ def measure(
     )
     failed = int((views["status"] != "ok").sum()) if len(views) else 0
     typer.echo(f"measured {len(views)} captures ({failed} failed), {len(plants)} plants -> {out}")
+    if failed == len(views):  # nothing succeeded: the tables are written, the exit status says so
+        typer.echo(f"sunkit: error: no capture of {samples_csv} could be measured (see {out}/views.csv)", err=True)
+        raise typer.Exit(1)
 
 
 @app.command()
@@ -44,7 +48,7 @@ def evaluate(
     out: Annotated[Path, typer.Option("--out", help="Output folder (metrics.csv, report.html).")],
 ) -> None:
     """Agreement of measured and reference values: overall and per size interval."""
-    from sunkit.stats import evaluate_run
+    from sunkit.evaluation import evaluate_run
 
     metrics = evaluate_run(plants_csv, measurements_csv, out)
     overall = metrics[metrics["interval"] == "overall"]

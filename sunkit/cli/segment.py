@@ -6,9 +6,11 @@ import json
 from pathlib import Path
 from typing import Annotated
 
+import pandas as pd
 import typer
 
 from sunkit.cli.app import Quiet, app, guarded
+from sunkit.seg.predict_config import PredictConfig
 
 
 @app.command()
@@ -17,7 +19,10 @@ def segment(
     samples_csv: Annotated[Path, typer.Argument(help="samples.csv manifest.")],
     out: Annotated[Path, typer.Option("--out", help="Output folder for YOLO-seg predictions.")],
     weights: Annotated[Path | None, typer.Option("--weights", help="Model weights (default: shipped).")] = None,
-    conf: Annotated[float, typer.Option("--conf", min=0.0, max=1.0, help="Confidence threshold.")] = 0.25,
+    conf: Annotated[
+        float | None,
+        typer.Option("--conf", min=0.0, max=1.0, help="Confidence threshold (default: PredictConfig.conf)."),
+    ] = None,
     zoom: Annotated[
         bool | None,
         typer.Option("--zoom/--no-zoom", help="Two-pass prediction: whole image, then a crop around the head "
@@ -26,29 +31,45 @@ def segment(
     flip_tta: Annotated[
         bool | None,
         typer.Option("--flip-tta/--no-flip-tta", help="Also segment the mirrored image and fuse the two "
-                     "(default: sunkit.seg.predict.DEFAULT_FLIP_TTA)."),
+                     "(default: sunkit.seg.predict.PredictConfig.flip_tta)."),
     ] = None,
     mask_threshold: Annotated[
         list[float] | None,
         typer.Option("--mask-threshold", help="Mask probability threshold; once for all classes, or twice "
-                     "(disc_surface, disc_edge). Default: sunkit.seg.predict.DEFAULT_MASK_THRESHOLD."),
+                     "(disc_surface, disc_edge). Default: sunkit.seg.predict.PredictConfig.mask_threshold."),
     ] = None,
     refiner: Annotated[
-        str,
-        typer.Option("--refiner", help="Second-stage disc-edge refiner: a file from `python -m "
-                     "sunkit.seg.refine train`, 'none', or 'auto' (the shipped one, when it was trained on "
-                     "these weights)."),
-    ] = "auto",
+        str | None,
+        typer.Option("--refiner", help="Second-stage disc-edge refiner: a file from `sunkit refine train`, "
+                     "'none', or 'auto' (default: the shipped one, when it was trained on these weights)."),
+    ] = None,
+    edge_weights: Annotated[
+        str | None,
+        typer.Option("--edge-weights", help="Single-task disc-edge model for the zoom crop of side views: a file "
+                     "from `sunkit train` with classes [1], 'none', or 'auto' (default: the shipped one when "
+                     "it exists)."),
+    ] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Skip captures already segmented in OUT (same inputs, "
+                                         "weights and settings).")] = False,
     quiet: Quiet = False,
 ) -> None:
     """Segment disc surface and disc edge with the MBLA-YOLO model."""
-    from sunkit.seg.predict import DEFAULT_FLIP_TTA, DEFAULT_MASK_THRESHOLD, segment_samples
+    from sunkit.batch.segment import segment_samples
 
-    thr = tuple(mask_threshold) if mask_threshold else DEFAULT_MASK_THRESHOLD
-    path = segment_samples(samples_csv, out, weights=weights, conf=conf, zoom=zoom, progress=not quiet,
-                           flip_tta=DEFAULT_FLIP_TTA if flip_tta is None else flip_tta, mask_threshold=thr,
-                           refiner=None if refiner.lower() == "none" else refiner)
+    options = {"conf": conf, "zoom": zoom, "flip_tta": flip_tta,
+               "mask_threshold": tuple(mask_threshold) if mask_threshold else None, "refiner": refiner,
+               "edge_weights": edge_weights}
+    config = PredictConfig(**{k: v for k, v in options.items() if v is not None})
+    if refiner is not None and refiner.lower() == "none":
+        config = config.replace(refiner=None)
+    if edge_weights is not None and edge_weights.lower() == "none":
+        config = config.replace(edge_weights=None)
+    path = segment_samples(samples_csv, out, config=config, weights=weights, resume=resume, progress=not quiet)
     typer.echo(f"wrote {path}")
+    errors = pd.read_csv(path, usecols=["segment_error"], keep_default_na=False)["segment_error"]
+    if (errors != "").all():  # nothing succeeded
+        typer.echo(f"sunkit: error: no capture of {samples_csv} could be segmented (see {path})", err=True)
+        raise typer.Exit(1)
 
 
 @app.command("model-info")

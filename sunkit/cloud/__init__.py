@@ -4,6 +4,7 @@ numpy/scipy/OpenCV only (no torch). Points are ``(N, 3) float64`` millimetres in
 (x right, y down, z forward); pixel positions ``(u, v)`` have pixel centres at integer coordinates.
 """
 
+from sunkit.cloud.cylinder import Cylinder, fit_cylinder
 from sunkit.cloud.denoise import (
     DenoiseResult,
     denoise,
@@ -14,6 +15,7 @@ from sunkit.cloud.denoise import (
     voxel_downsample,
 )
 from sunkit.cloud.fill import fill
+from sunkit.cloud.height_surface import HeightSurface, fit_height_surface, fit_plane, orient_towards_camera
 from sunkit.cloud.pose import Pose, standardize_pose
 from sunkit.cloud.project import (
     back_project,
@@ -23,15 +25,7 @@ from sunkit.cloud.project import (
     touches_border,
     valid_depth,
 )
-from sunkit.cloud.surface import (
-    Cylinder,
-    HeightSurface,
-    fit_cylinder,
-    fit_height_surface,
-    fit_plane,
-    orient_towards_camera,
-    robust_scale,
-)
+from sunkit.cloud.robust import robust_scale
 
 __all__ = [
     "DenoiseResult",

@@ -4,14 +4,33 @@ The side-view axis search calls medians and quantiles hundreds of times per capt
 a few hundred to a few thousand values, where ``np.median`` / ``np.quantile`` spend about half
 their time in argument handling. :func:`median` and :func:`quantile` give bit-identical results to
 ``np.median`` / ``np.quantile`` (``method="linear"``, numpy's interpolation formula included) on
-finite 1-D input, in about half the time.
+finite 1-D input, in about half the time; :func:`cross3` is ``np.cross`` of two single 3-vectors
+without its broadcasting machinery.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["median", "quantile", "quantile_rows"]
+__all__ = ["cross3", "median", "quantile", "quantile_rows"]
+
+
+def cross3(a, b) -> np.ndarray:
+    """Cross product of two 3-vectors (much cheaper than ``np.cross`` for single vectors).
+
+    Parameters
+    ----------
+    a, b : (3,) array_like
+        The vectors (any unit).
+
+    Returns
+    -------
+    (3,) float64
+        ``a x b`` (right-handed).
+    """
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def median(x: np.ndarray) -> float:

@@ -34,7 +34,8 @@ def fill(
         The region; only its pixels produce points.
     intrinsics : sunkit.io.Intrinsics
     surface : HeightSurface or Cylinder
-        Anything with ``intersect_rays(rays) -> (points, hit)`` (``sunkit.cloud.surface``).
+        Anything with ``intersect_rays(rays) -> (points, hit)`` (:class:`sunkit.cloud.HeightSurface`,
+        :class:`sunkit.cloud.Cylinder`).
     depth_mm : (H, W) float or None, keyword-only
         When given, pixels in ``inliers`` (default: all valid pixels) keep their measured point and
         only the rest are synthesised; when None, every point comes from the surface.

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sunkit.cloud.surface import cross3
+from sunkit.cloud.fastnp import cross3
 from sunkit.errors import MeasurementError
 
 __all__ = ["Pose", "standardize_pose"]

@@ -1,4 +1,4 @@
-"""The data contract (``shared/DATA_CONTRACT.md``): captures, intrinsics, labels and manifests.
+"""The data contract (``data_manifests/CONTRACT.md``): captures, intrinsics, labels and manifests.
 
 Shapes and units: colour (H, W, 3) uint8 RGB; depth (H, W) uint16 sensor units (metres = value x
 ``depth_scale``); masks (C, H, W) bool; polygons (K, 2) float64 normalised to [0, 1].

@@ -8,12 +8,14 @@ All lengths are millimetres.
 
 from sunkit.measure.config import MeasureConfig, load_config, save_config
 from sunkit.measure.diameter import fit_circle, fit_ellipse, hull_diameter, measure_diameter
+from sunkit.measure.fragments import drop_stray_fragments
 from sunkit.measure.fuse import fuse_plant
+from sunkit.measure.outline import region_boundary_px
 from sunkit.measure.plain import measure_view_plain, plain_open3d_chain
 from sunkit.measure.results import DiameterResult, PlantMeasurement, ThicknessResult, ViewMeasurement
 from sunkit.measure.thickness import measure_thickness
 from sunkit.measure.tilt import disc_tilt
-from sunkit.measure.view import drop_stray_fragments, measure_view, region_boundary_px
+from sunkit.measure.view import measure_view
 
 __all__ = [
     "MeasureConfig",

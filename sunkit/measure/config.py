@@ -127,7 +127,7 @@ class MeasureConfig:
     max_hidden_outline : float
         When at least this share of the front outline is hidden, the view gets the flag
         ``outline_occluded``: part of its outline may be the occluder's edge. The flag warns and
-        changes no number (``benchmarks/measure_results.md``: taking the side view's diameter
+        changes no number (``benchmarks/measurement.md``: taking the side view's diameter
         instead helped on some plants and hurt on others). Outline points with no depth beside them
         do not count (a sky beyond the sensor's range has none either).
     band_radius_refit_ratio : float

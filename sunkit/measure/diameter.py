@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from sunkit.cloud.surface import _frame_from_normal, robust_scale
+from sunkit.cloud.height_surface import frame_from_normal
+from sunkit.cloud.robust import robust_scale
 from sunkit.errors import MeasurementError
 from sunkit.measure.results import DiameterResult
 
@@ -38,7 +39,7 @@ def plane_coordinates(points: np.ndarray, normal: np.ndarray | None = None) -> n
     else:
         n = np.asarray(normal, dtype=np.float64)
         n = n / np.linalg.norm(n)
-    e1, e2 = _frame_from_normal(n)
+    e1, e2 = frame_from_normal(n)
     return np.column_stack([q @ e1, q @ e2])
 
 

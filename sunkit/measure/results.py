@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any
+
+from sunkit.errors import ValidationError
 
 __all__ = ["DiameterResult", "ThicknessResult", "ViewMeasurement", "PlantMeasurement"]
 
@@ -154,6 +157,34 @@ class ViewMeasurement:
         d = asdict(self)
         d.pop("params")
         return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> ViewMeasurement:
+        """Rebuild a measurement from :meth:`to_dict` output (the inverse: ``from_dict(v.to_dict()) == v``).
+
+        Parameters
+        ----------
+        d : mapping
+            A ``views.csv`` row as a dict, e.g. read back from JSON: keys are field names other
+            than ``params`` (``plant_id`` and ``view`` required, the others optional); a ``None``
+            value (JSON ``null``, as in a failed row) takes the field's default (NaN for the
+            lengths in mm and angles in degrees, ``""`` for text, 0 for ``n_points``).
+
+        Returns
+        -------
+        ViewMeasurement
+            With empty ``params`` (``to_dict`` does not carry them).
+
+        Raises
+        ------
+        ValidationError
+            A key is not a field of ``ViewMeasurement`` (or is ``params``).
+        """
+        names = {f.name for f in fields(cls) if f.name != "params"}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValidationError(f"ViewMeasurement: unknown key(s) {unknown}; expected some of {sorted(names)}")
+        return cls(**{k: v for k, v in d.items() if v is not None})
 
 
 @dataclass(frozen=True)

@@ -16,9 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sunkit.cloud.fastnp import median, quantile_rows
+from sunkit.cloud.fastnp import cross3, median, quantile_rows
 from sunkit.cloud.fastnp import quantile as _quantile
-from sunkit.cloud.surface import cross3
 from sunkit.errors import MeasurementError
 from sunkit.measure.results import ThicknessResult
 

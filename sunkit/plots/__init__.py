@@ -23,6 +23,7 @@ from sunkit.plots.clouds import (
     subsample_points,
 )
 from sunkit.plots.images import overlay_masks, plot_depth, plot_image, plot_mask_overlay
+from sunkit.plots.labels import overlay_labels, plot_capture_preview
 
 __all__ = [
     "MEASURED_COLOR",
@@ -43,4 +44,6 @@ __all__ = [
     "plot_mask_overlay",
     "plot_depth",
     "plot_image",
+    "overlay_labels",
+    "plot_capture_preview",
 ]

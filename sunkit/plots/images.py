@@ -2,22 +2,21 @@
 
 from __future__ import annotations
 
+import base64
+import io
 from collections.abc import Sequence
 
 import numpy as np
 import plotly.graph_objects as go
+from PIL import Image
 
 from sunkit.errors import ValidationError
 
 __all__ = ["MASK_COLORS", "overlay_masks", "plot_mask_overlay", "plot_depth", "plot_image"]
 
+
 def _png_source(rgb: np.ndarray) -> str:
     """A data URI of the image as PNG: far smaller in a notebook or report than the pixel array."""
-    import base64
-    import io
-
-    from PIL import Image
-
     buf = io.BytesIO()
     Image.fromarray(rgb).save(buf, format="PNG", optimize=False)
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")

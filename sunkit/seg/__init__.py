@@ -1,5 +1,11 @@
 """Segmentation: the MBLA-YOLO model, its training, prediction and metrics (the only torch-using subpackage).
 
+Inference: :mod:`~sunkit.seg.predict` (:class:`~sunkit.seg.predict.PredictConfig`,
+:class:`~sunkit.seg.predict.Predictor`, :func:`~sunkit.seg.predict.load_predictor`),
+:mod:`~sunkit.seg.result` (what it returns), :mod:`~sunkit.seg.masks` (logits to masks at the original
+resolution), :mod:`~sunkit.seg.tta` (test-time flip), :mod:`~sunkit.seg.refine` (second-stage edge
+refiner) and :mod:`~sunkit.seg.weights` (weights files and the shipped paths).
+
 ``build_model`` and ``list_variants`` are loaded lazily so ``import sunkit.seg`` stays light.
 """
 

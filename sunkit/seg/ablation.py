@@ -12,15 +12,15 @@ as the paper reports) and the true 640x640 count of :mod:`sunkit.seg.complexity`
 
 Command line::
 
-    python -m sunkit.seg.ablation DATA/samples.csv --out runs/ablation --epochs 60 --imgsz 320 \
-        [--set nbs=8 warmup_min_iters=30 ...]
+    sunkit ablation DATA/samples.csv --out runs/ablation --epochs 60 --imgsz 320 \
+        [--set nbs=8 --set warmup_min_iters=30 ...]
 
-writes ``runs/ablation/ablation.csv`` (one row per variant) and one run folder per training.
+writes ``runs/ablation/ablation.csv`` (one row per variant), ``recipe.yaml`` and one run folder per
+training.
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import logging
 import os
@@ -30,18 +30,25 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
+import yaml
 
 from sunkit.errors import ValidationError
 from sunkit.io import CLASS_NAMES
+from sunkit.seg import complexity
+from sunkit.seg.model import list_variants
+from sunkit.seg.train import train
+from sunkit.seg.train_config import TrainConfig
+from sunkit.seg.val import validate
+from sunkit.seg.weights import load_weights
 
-__all__ = ["ABLATION_VARIANTS", "PAPER_TABLE", "AblationRecipe", "run_ablation", "main"]
+__all__ = ["ABLATION_VARIANTS", "PAPER_TABLE", "AblationRecipe", "run_ablation"]
 
 logger = logging.getLogger(__name__)
 
 #: Variants in the paper's table order.
 ABLATION_VARIANTS = ("yolo11n-seg", "yolo11n-seg-ckmb", "yolo11n-seg-ladh", "mbla-yolo")
 
-#: The paper's Tables 2-3 (shared/PAPER_NUMBERS.md). MBLA-YOLO's P and R are derived there from the
+#: The paper's Tables 2-3. MBLA-YOLO's P and R are derived there from the
 #: stated gains over the baseline (marked approximate); its mAP50 values are stated directly.
 PAPER_TABLE = {
     "yolo11n-seg": {"edge_P": 0.961, "edge_R": 0.939, "edge_map50": 0.960, "surface_P": 0.967,
@@ -66,7 +73,7 @@ class AblationRecipe:
     Parameters
     ----------
     epochs, imgsz, batch, seed : int
-        Passed to :class:`sunkit.seg.train.TrainConfig`.
+        Passed to :class:`sunkit.seg.train_config.TrainConfig`.
     device : str
         ``cpu`` or ``cuda``.
     workers : int
@@ -78,7 +85,8 @@ class AblationRecipe:
     time_budget_min : float or None
         Per-training time budget (see TrainConfig).
     overrides : dict
-        Further TrainConfig fields, identical for every variant.
+        Further TrainConfig fields, identical for every variant (augmentation fields by their own
+        names, e.g. ``zoom``).
     """
 
     epochs: int = 1
@@ -96,10 +104,9 @@ class AblationRecipe:
         """Plain dict of the fields."""
         return dataclasses.asdict(self)
 
-    def train_config(self, *, data: str, variant: str, out: str, classes: list[int] | None, progress: bool):
-        """The :class:`~sunkit.seg.train.TrainConfig` of one training of the ablation."""
-        from sunkit.seg.train import TrainConfig
-
+    def train_config(self, *, data: str, variant: str, out: str, classes: list[int] | None,
+                     progress: bool) -> TrainConfig:
+        """The :class:`~sunkit.seg.train_config.TrainConfig` of one training of the ablation."""
         values = dict(data=data, variant=variant, out=out, classes=classes, epochs=self.epochs, imgsz=self.imgsz,
                       batch=self.batch, seed=self.seed, device=self.device, workers=self.workers, val=self.val,
                       max_batches=self.max_batches, time_budget_min=self.time_budget_min, progress=progress)
@@ -108,10 +115,6 @@ class AblationRecipe:
 
 
 def _train_and_score(recipe, *, data, eval_csv, eval_split, variant, out, classes, progress) -> tuple[dict, dict]:
-    from sunkit.seg.train import train
-    from sunkit.seg.val import validate
-    from sunkit.seg.weights import load_weights
-
     cfg = recipe.train_config(data=data, variant=variant, out=out, classes=classes, progress=progress)
     t0 = time.perf_counter()
     ckpt = train(cfg)
@@ -165,9 +168,6 @@ def run_ablation(
         640 px), ``gflops_true`` (counted on a true 640x640 input), then the paper's ``paper_*`` columns, ``epochs``, ``train_wall_s``,
         ``imgsz``, ``single_task``. Also written to ``out_dir/ablation.csv``.
     """
-    from sunkit.seg import complexity
-    from sunkit.seg.model import list_variants
-
     recipe = recipe or AblationRecipe()
     unknown = [v for v in variants if v not in list_variants()]
     if unknown:
@@ -214,52 +214,5 @@ def run_ablation(
 
 
 def _recipe_yaml(recipe: AblationRecipe, single_task: bool, eval_csv: str, eval_split: str | None) -> str:
-    import yaml
-
     return yaml.safe_dump({"recipe": recipe.to_dict(), "single_task": single_task, "eval_csv": eval_csv,
                            "eval_split": eval_split}, sort_keys=False)
-
-
-def main(argv: Sequence[str] | None = None) -> pd.DataFrame:
-    """``python -m sunkit.seg.ablation SAMPLES_CSV --out DIR [--epochs N --imgsz S ...]``."""
-    p = argparse.ArgumentParser(prog="python -m sunkit.seg.ablation", description=__doc__.splitlines()[0])
-    p.add_argument("samples_csv")
-    p.add_argument("--out", required=True)
-    p.add_argument("--epochs", type=int, default=AblationRecipe.epochs)
-    p.add_argument("--imgsz", type=int, default=AblationRecipe.imgsz)
-    p.add_argument("--batch", type=int, default=AblationRecipe.batch)
-    p.add_argument("--seed", type=int, default=AblationRecipe.seed)
-    p.add_argument("--device", default=AblationRecipe.device)
-    p.add_argument("--workers", type=int, default=AblationRecipe.workers)
-    p.add_argument("--val", action="store_true", help="validate every epoch and keep best.pt")
-    p.add_argument("--max-batches", type=int, default=None, help="debug: batches per epoch (default: all)")
-    p.add_argument("--time-budget-min", type=float, default=None, help="per-training time budget")
-    p.add_argument("--variants", nargs="+", default=list(ABLATION_VARIANTS))
-    p.add_argument("--combined", action="store_true", help="one two-class model per variant")
-    p.add_argument("--eval-csv", default=None)
-    p.add_argument("--eval-split", default="val")
-    p.add_argument("--set", nargs="+", default=[], metavar="FIELD=VALUE", dest="overrides",
-                   help="further TrainConfig fields for every training, e.g. nbs=8 warmup_min_iters=30 (YAML values)")
-    p.add_argument("--quiet", action="store_true")
-    ns = p.parse_args(argv)
-    from sunkit.seg.train import parse_value
-
-    overrides = {}
-    for item in ns.overrides:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValidationError(f"--set {item!r}: expected FIELD=VALUE")
-        overrides[key] = parse_value(value)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    recipe = AblationRecipe(epochs=ns.epochs, imgsz=ns.imgsz, batch=ns.batch, seed=ns.seed, device=ns.device,
-                            workers=ns.workers, val=ns.val, max_batches=ns.max_batches,
-                            time_budget_min=ns.time_budget_min, overrides=overrides)
-    df = run_ablation(ns.samples_csv, ns.out, recipe=recipe, variants=ns.variants, single_task=not ns.combined,
-                      eval_csv=ns.eval_csv, eval_split=None if ns.eval_split in ("", "all") else ns.eval_split,
-                      progress=not ns.quiet)
-    logger.info("wrote %s\n%s", Path(ns.out) / "ablation.csv", df.to_string(index=False))
-    return df
-
-
-if __name__ == "__main__":
-    main()

@@ -1,4 +1,4 @@
-"""Task-aligned label assignment (TOOD, Feng et al. 2021) as the YOLO11 loss uses it (MODEL_SPEC §4).
+"""Task-aligned label assignment (TOOD, Feng et al. 2021) as the YOLO11 loss uses it.
 
 Each ground-truth box picks the ``topk`` anchors whose centres lie inside it and whose alignment
 ``score^alpha * CIoU^beta`` is highest; an anchor claimed by several boxes keeps the one it overlaps

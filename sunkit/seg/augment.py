@@ -1,4 +1,4 @@
-"""Training augmentations on an image and its instance masks (MODEL_SPEC §5, data pipeline).
+"""Training augmentations on an image and its instance masks.
 
 A sample travels through the pipeline as ``(image, classes, masks)``: image (H, W, 3) uint8 RGB,
 classes (n,) int64 and masks (n, H, W) bool at full image resolution, one mask per instance (all
@@ -37,7 +37,7 @@ PAD_VALUE = 114
 
 @dataclass(frozen=True)
 class AugmentConfig:
-    """Augmentation strengths (the reference defaults, MODEL_SPEC §5).
+    """Augmentation strengths (the reference defaults).
 
     Parameters
     ----------

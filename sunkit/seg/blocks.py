@@ -1,4 +1,4 @@
-"""Building blocks of the YOLO11-seg family, written from ``/work/shared/MODEL_SPEC.md`` §2.
+"""Building blocks of the YOLO11-seg family, written from their published description.
 
 Every block takes ``(B, C, H, W)`` float tensors and returns ``(B, C', H', W')`` float tensors. Channel
 counts are plain integers (already scaled by the model's width multiplier); no block reads a config.

@@ -76,7 +76,7 @@ def bbox_iou(
     CIoU (Zheng et al., AAAI 2020) is ``IoU - rho^2 / c^2 - alpha * v`` with ``rho`` the distance
     between the box centres, ``c`` the diagonal of the smallest enclosing box,
     ``v = 4 / pi^2 * (atan(w2 / h2) - atan(w1 / h1))^2`` and ``alpha = v / (v - IoU + 1 + eps)``
-    computed without gradient (MODEL_SPEC §4).  Heights get ``+ eps`` so zero-height boxes stay finite.
+    computed without gradient (as in the YOLO11 loss).  Heights get ``+ eps`` so zero-height boxes stay finite.
 
     Parameters
     ----------

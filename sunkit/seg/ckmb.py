@@ -1,4 +1,4 @@
-"""CKMB: C3k2 whose inner blocks are MBConv with channel attention (MODEL_SPEC §9.2, a *proposal*).
+"""CKMB: C3k2 whose inner blocks are MBConv with channel attention (a port of the MBLA-YOLO paper's description).
 
 MBConv (MobileNetV2 / EfficientNet): 1x1 expansion (BN, SiLU) -> depthwise 3x3 (BN, SiLU) -> channel
 attention on the expanded width -> linear 1x1 projection (BN) -> Dropout2d -> residual.

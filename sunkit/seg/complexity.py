@@ -1,4 +1,4 @@
-"""Parameter and GFLOP counts of the segmentation variants, in the two conventions of MODEL_SPEC §8.
+"""Parameter and GFLOP counts of the segmentation variants, in two conventions.
 
 Conventions
 -----------

@@ -2,7 +2,7 @@
 
 One capture is one training image.  Its label file may hold several polygons of one class (a rim
 band cut by petals); they become **one instance** whose mask is their union and whose box covers
-all of them, because the measurement needs the whole region of each class (DATA_CONTRACT).
+all of them, because the measurement needs the whole region of each class (``data_manifests/CONTRACT.md``).
 
 Augmentation is reproducible and independent of worker scheduling: sample ``i`` of epoch ``e``
 draws from ``np.random.default_rng((seed, e, i))`` and the shuffle order of epoch ``e`` from a

@@ -1,4 +1,4 @@
-"""Segmentation heads: the YOLO11 Segment head (MODEL_SPEC §3) and the LADH head (§9.1 proposal).
+"""Segmentation heads: the YOLO11 Segment head and the LADH head (MBLA-YOLO).
 
 Both heads share one forward:
 
@@ -214,7 +214,7 @@ class SegmentHead(nn.Module):
 
 
 class LADHSegmentHead(SegmentHead):
-    """Lightweight Asymmetric Detection Head, segmentation version (MODEL_SPEC §9.1 proposed port).
+    """Lightweight Asymmetric Detection Head, segmentation version (a port of the MBLA-YOLO paper's description).
 
     Box: DSConv x->c2, DSConv c2->c2, DSConv c2->c2, Conv1x1 c2->c2, Conv2d 1x1 c2->4*reg_max.
     Class: Conv1x1 x->c3, Conv1x1 c3->c3, Conv2d 1x1 c3->nc.

@@ -1,7 +1,7 @@
 """Letterbox resizing and the exact mapping between original and letterboxed pixel coordinates.
 
 The letterbox keeps the aspect ratio, resizes with bilinear interpolation and pads the two sides
-of the short axis with a constant grey (114), as MODEL_SPEC §6 describes.  The padding actually
+of the short axis with a constant grey (114), as the reference inference does.  The padding actually
 applied on the left/top is returned, so that
 
     x_letterbox = x_original * ratio_w + pad_w

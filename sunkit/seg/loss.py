@@ -1,4 +1,4 @@
-"""The YOLO11-seg training loss (MODEL_SPEC §4): BCE classification, CIoU + DFL box, prototype masks.
+"""The YOLO11-seg training loss: BCE classification, CIoU + DFL box, prototype masks.
 
 Per batch the loss is ``[box * 7.5, mask * 7.5, cls * 0.5, dfl * 1.5]`` (the mask term uses the box
 gain).  :meth:`SegmentationLoss.__call__` returns their sum multiplied by the batch size, which is

@@ -1,4 +1,4 @@
-"""Detection and segmentation metrics as the reference validator computes them (MODEL_SPEC §7).
+"""Detection and segmentation metrics as the reference validator computes them.
 
 Per image, predictions are matched to ground truth greedily and independently at each IoU threshold
 in ``IOU_THRESHOLDS`` (:func:`match_predictions`); over the whole set, :func:`ap_per_class` sorts all

@@ -168,7 +168,7 @@ class SegModel(nn.Module):
 
     Notes
     -----
-    ``self.layers[i]`` is layer ``i`` of MODEL_SPEC §1 (Upsample / Concat included); ``self.head`` is layer 23.
+    ``self.layers[i]`` is layer ``i`` of the YOLO11n-seg layer table (Upsample / Concat included); ``self.head`` is layer 23.
     See the module docstring for the forward interface.
     """
 

@@ -1,4 +1,4 @@
-"""Torch-only non-maximum suppression for YOLO-seg outputs (MODEL_SPEC §6, no torchvision).
+"""Torch-only non-maximum suppression for YOLO-seg outputs (the reference inference post-processing, no torchvision).
 
 The raw eval-mode output of the model is ``(B, 4 + nc + nm, A)``: per anchor a box ``cx, cy, w, h`` in
 letterboxed input pixels, ``nc`` sigmoid class scores and ``nm`` (32) mask coefficients.
@@ -104,7 +104,7 @@ def non_max_suppression(
     nc: int | None = None,
     classes: list[int] | None = None,
 ) -> list[torch.Tensor]:
-    """Filter raw YOLO-seg predictions by confidence and class-aware NMS (MODEL_SPEC §6).
+    """Filter raw YOLO-seg predictions by confidence and class-aware NMS (reference post-processing).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Validation of a segmentation model on a labelled split: box and mask P, R, mAP50, mAP50-95 (MODEL_SPEC §7).
+"""Validation of a segmentation model on a labelled split: box and mask P, R, mAP50, mAP50-95.
 
 The procedure follows the reference validator:
 
@@ -37,9 +37,9 @@ from sunkit.io import (
     read_samples,
 )
 from sunkit.seg.letterbox import letterbox
+from sunkit.seg.masks import crop_to_boxes
 from sunkit.seg.metrics import MetricAccumulator
 from sunkit.seg.nms import non_max_suppression
-from sunkit.seg.predict import crop_to_boxes
 
 __all__ = ["validate", "validate_predictor", "batch_shapes", "load_val_image"]
 
@@ -296,7 +296,7 @@ def validate_predictor(
 ) -> dict[str, float] | tuple[dict[str, float], dict[str, dict[str, float]]]:
     """Box and mask metrics of a :class:`sunkit.seg.predict.Predictor`'s output at the original resolution.
 
-    The statistics and matching are those of :func:`validate` (MODEL_SPEC §7), but the predictions
+    The statistics and matching are those of :func:`validate`, but the predictions
     are what the deployed predictor returns, and what the measurement uses: per-detection masks
     resampled to the original image (and, for a two-pass ``zoom`` predictor, from the second pass),
     compared with the ground-truth polygons rasterised at the original resolution. Build the
@@ -336,7 +336,8 @@ def validate_predictor(
     df = _labelled_rows(samples_csv, split, max_images)
     if by is not None and by not in df.columns:
         raise ValidationError(f"{samples_csv}: no column {by!r} to group the metrics by")
-    ids = sorted(set(predictor.classes if predictor.classes is not None else range(predictor.num_classes)))
+    ids = sorted(set(predictor.config.classes if predictor.config.classes is not None
+                     else range(predictor.config.num_classes)))
     names = {c: CLASS_NAMES[c] if c < len(CLASS_NAMES) else str(c) for c in ids}
     acc = MetricAccumulator(names=names)
     groups: dict[str, MetricAccumulator] = {}
@@ -345,7 +346,7 @@ def validate_predictor(
         h0, w0 = image.shape[:2]
         if (h0, w0) != _image_shape(row):
             raise ValidationError(f"{row.color}: image is {w0}x{h0} but its intrinsics disagree")
-        res = predictor.predict(image)
+        res = predictor.predict(image, view=row.view)
         gb, gc, gm = _targets_full(read_labels(row.labels), (h0, w0), set(ids))
         sinks = [acc]
         if by is not None:

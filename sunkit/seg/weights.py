@@ -12,7 +12,8 @@ key                  meaning
 ``classes``          dataset class of each head class (``[0, 1]``; ``[1]`` for an edge-only model)
 ``class_names``      names of the head classes (``["disc_surface", "disc_edge"]``)
 ``imgsz``            training image size in pixels (the default inference size)
-``train_config``     the resolved :class:`sunkit.seg.train.TrainConfig` as a dict
+``train_config``     the :class:`sunkit.seg.train_config.TrainConfig` as a dict
+``train_resolved``   what the run resolved (:class:`sunkit.seg.resolved.ResolvedTraining` as a dict)
 ``epochs``           epochs trained; ``wall_time_s`` training time; ``device`` where it ran
 ``metrics``          validation metrics of the exported epoch (``{}`` when none were computed)
 ``sunkit_version``   package version and ``git_revision`` of the code that trained it
@@ -24,7 +25,10 @@ key                  meaning
 
 :func:`save_ensemble` writes an ensemble file from weights files or checkpoints of one variant;
 :func:`load_weights` returns an :class:`~sunkit.seg.ensemble.EnsembleSeg` for it, which the predictor
-uses like one model.
+uses like one model. :func:`export_weights` turns a training checkpoint into a weights file.
+
+:data:`DEFAULT_WEIGHTS` and :data:`DEFAULT_REFINER` are the paths of the shipped files. torch is
+imported inside the functions that read or write tensors, so that those paths import fast.
 """
 
 from __future__ import annotations
@@ -33,19 +37,32 @@ import os
 import pickle
 from pathlib import Path
 
-import torch
-
+import sunkit
 from sunkit.errors import DataFileError, ModelError
+from sunkit.io import CLASS_NAMES
 
 __all__ = [
+    "DEFAULT_EDGE_WEIGHTS",
+    "DEFAULT_REFINER",
+    "DEFAULT_WEIGHTS",
     "WEIGHTS_FORMAT",
-    "default_weights_path",
-    "save_weights",
-    "save_ensemble",
+    "checkpoint_to_weights",
+    "export_weights",
     "load_weights",
     "read_weights_meta",
+    "save_ensemble",
+    "save_weights",
 ]
 
+#: The shipped segmentation weights, ``sunkit/weights/mbla-yolo.pt`` (may not exist in a fresh checkout).
+DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "mbla-yolo.pt"
+#: The shipped second-stage edge refiner (:mod:`sunkit.seg.refine`), used by default only with the
+#: weights it was trained on (their SHA-256 is in its metadata); absent means no refiner.
+DEFAULT_REFINER = Path(__file__).resolve().parents[1] / "weights" / "edge-refiner.pt"
+#: The shipped single-task disc-edge model (one class, trained on side-view zoom crops), used by
+#: default for the zoom crop's disc edge when it exists (``PredictConfig.edge_weights="auto"``);
+#: absent means the main model's own edge.
+DEFAULT_EDGE_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "mbla-yolo-edge.pt"
 WEIGHTS_FORMAT = "sunkit-seg-weights/1"
 _REQUIRED = ("model_state", "variant", "num_classes", "class_names", "imgsz")
 _TENSORS = ("model_state", "ensemble_states")
@@ -53,11 +70,6 @@ _TENSORS = ("model_state", "ensemble_states")
 
 def _half(state: dict) -> dict:
     return {k: (v.detach().half() if v.is_floating_point() else v.detach()).cpu().clone() for k, v in state.items()}
-
-
-def default_weights_path() -> Path:
-    """Path of the shipped weights, ``sunkit/weights/mbla-yolo.pt`` (may not exist in a fresh checkout)."""
-    return Path(__file__).resolve().parents[1] / "weights" / "mbla-yolo.pt"
 
 
 def save_weights(state: dict, path: str | Path, *, meta: dict, members: list[dict] | None = None) -> Path:
@@ -84,6 +96,8 @@ def save_weights(state: dict, path: str | Path, *, meta: dict, members: list[dic
     missing = [k for k in _REQUIRED if k != "model_state" and k not in meta]
     if missing:
         raise ModelError(f"{path}: weights metadata is missing {', '.join(missing)}")
+    import torch  # heavy: only when a file is written
+
     payload = {"format": WEIGHTS_FORMAT, **meta, "model_state": _half(state)}
     if members:
         payload["ensemble_states"] = [_half(m) for m in members]
@@ -99,13 +113,13 @@ def _read(path: Path) -> dict:
     """Load a weights file, or a training checkpoint converted to the weights layout."""
     if not path.is_file():
         raise DataFileError(f"{path}: weights file not found")
+    import torch  # heavy: only when a file is read
+
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except (RuntimeError, EOFError, ValueError, OSError, pickle.UnpicklingError) as e:
         raise ModelError(f"{path}: not a readable weights file ({e})") from None
     if isinstance(payload, dict) and "ema" in payload and "config" in payload:
-        from sunkit.seg.train import checkpoint_to_weights
-
         payload = checkpoint_to_weights(payload)
     if not isinstance(payload, dict) or any(k not in payload for k in _REQUIRED):
         got = sorted(payload) if isinstance(payload, dict) else type(payload).__name__
@@ -115,7 +129,7 @@ def _read(path: Path) -> dict:
 
 def read_weights_meta(path: str | Path | None = None) -> dict:
     """Everything in a weights file except the tensors (``path`` defaults to the shipped weights)."""
-    payload = _read(Path(path) if path is not None else default_weights_path())
+    payload = _read(Path(path) if path is not None else DEFAULT_WEIGHTS)
     return {k: v for k, v in payload.items() if k not in _TENSORS}
 
 
@@ -167,13 +181,13 @@ def save_ensemble(sources: list[str | Path], path: str | Path, *, max_mb: float 
     return out
 
 
-def load_weights(path: str | Path | None = None, *, device: str | torch.device = "cpu"):
+def load_weights(path: str | Path | None = None, *, device="cpu"):
     """Build the model a weights file describes and load its weights (float32, eval mode).
 
     Parameters
     ----------
     path : path, optional
-        Weights file; default :func:`default_weights_path`.  A training checkpoint (``last.pt`` /
+        Weights file; default :data:`DEFAULT_WEIGHTS`.  A training checkpoint (``last.pt`` /
         ``best.pt`` written by :func:`sunkit.seg.train.train`) is accepted too: its EMA weights are used.
     device : str or torch.device
         Where to put the model.
@@ -192,9 +206,9 @@ def load_weights(path: str | Path | None = None, *, device: str | torch.device =
     ModelError
         The file is not a sunkit weights file or its tensors do not fit the described model.
     """
-    from sunkit.seg.model import build_model
+    from sunkit.seg.model import build_model  # heavy (torch): only when a model is built
 
-    path = Path(path) if path is not None else default_weights_path()
+    path = Path(path) if path is not None else DEFAULT_WEIGHTS
     payload = _read(path)
     models = []
     for states in [payload["model_state"], *payload.get("ensemble_states", [])]:
@@ -214,3 +228,83 @@ def load_weights(path: str | Path | None = None, *, device: str | torch.device =
         model = EnsembleSeg(models)
     model.to(device).eval()
     return model, {k: v for k, v in payload.items() if k not in _TENSORS}
+
+
+def checkpoint_to_weights(checkpoint: dict | str | Path) -> dict:
+    """The weights-file payload (EMA state and the metadata of the module docstring) of a checkpoint.
+
+    Parameters
+    ----------
+    checkpoint : dict or path
+        A training checkpoint (``last.pt`` / ``best.pt`` of :func:`sunkit.seg.train.train`) or its
+        loaded dict (keys ``ema``, ``config``, ``epoch``, ``wall_time_s``, ...).
+
+    Returns
+    -------
+    dict
+        ``model_state`` (the EMA state dict) and the metadata keys of a weights file.
+
+    Raises
+    ------
+    DataFileError
+        The checkpoint file does not exist.
+    """
+    if not isinstance(checkpoint, dict):
+        path = Path(checkpoint)
+        if not path.is_file():
+            raise DataFileError(f"{path}: checkpoint not found")
+        import torch  # heavy: only when a file is read
+
+        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
+    cfg = checkpoint["config"]
+    res = checkpoint.get("resolved") or cfg.get("_resolved", {})
+    classes = res.get("classes") or (cfg["classes"] if cfg.get("classes") is not None else [0, 1])
+    return {
+        "model_state": checkpoint["ema"],
+        "variant": cfg["variant"],
+        "scale": cfg.get("model_scale", "n"),
+        "num_classes": len(classes),
+        "classes": list(classes),
+        "class_names": [CLASS_NAMES[c] for c in classes],
+        "imgsz": int(cfg["imgsz"]),
+        "train_config": cfg,
+        "train_resolved": dict(res),
+        "epochs": int(checkpoint["epoch"]),
+        "wall_time_s": float(checkpoint["wall_time_s"]),
+        "device": checkpoint.get("device", "unknown"),
+        "metrics": dict(checkpoint.get("metrics") or {}),
+        "sunkit_version": checkpoint.get("sunkit_version", sunkit.__version__),
+        "git_revision": checkpoint.get("git_revision", "unknown"),
+    }
+
+
+def export_weights(checkpoint: str | Path, out_path: str | Path, *, max_mb: float = 12.0) -> Path:
+    """Export a checkpoint's EMA weights in float16 with their metadata (a shippable weights file).
+
+    Parameters
+    ----------
+    checkpoint : path
+        ``last.pt`` or ``best.pt`` of a run.
+    out_path : path
+        Weights file to write (e.g. ``sunkit/weights/mbla-yolo.pt``).
+    max_mb : float
+        Refuse to leave a file larger than this (MiB).
+
+    Returns
+    -------
+    Path
+        ``out_path``.
+
+    Raises
+    ------
+    ModelError
+        The written file is larger than ``max_mb`` (it is removed).
+    """
+    payload = checkpoint_to_weights(checkpoint)
+    state = payload.pop("model_state")
+    path = save_weights(state, out_path, meta=payload)
+    size_mb = path.stat().st_size / 2**20
+    if size_mb > max_mb:
+        path.unlink()
+        raise ModelError(f"{path}: exported weights are {size_mb:.1f} MiB, over the {max_mb} MiB limit")
+    return path

@@ -1,8 +1,10 @@
-"""Agreement statistics: metrics, size intervals, bootstrap intervals and ``sunkit evaluate``.
+"""Agreement statistics: metrics, size intervals, bootstrap intervals and the tables of an evaluation.
 
 Everything is in millimetres (MAPE in percent). Sign conventions: ``error = predicted - measured``
 (``bias`` is its mean; positive = over-estimation) and ``residual = measured - predicted`` (positive =
 under-estimation, as in the paper's residual figures). Imports neither torch nor plotting libraries.
+The runner that writes an evaluation's files (``metrics.csv``, ``report.html``) is
+:func:`sunkit.evaluation.evaluate_run`, above this package and :mod:`sunkit.report`.
 """
 
 from sunkit.stats.agreement import (
@@ -18,7 +20,6 @@ from sunkit.stats.agreement import (
     rmse,
 )
 from sunkit.stats.bootstrap import ConfidenceInterval, bootstrap_ci, bootstrap_metrics
-from sunkit.stats.evaluate import evaluate_run, read_plants
 from sunkit.stats.intervals import (
     DEFAULT_EDGES_MM,
     DEFAULT_INTERVALS,
@@ -35,6 +36,7 @@ from sunkit.stats.tables import (
     interval_table,
     metrics_table,
     pairs_table,
+    read_plants,
     residual_summary,
     view_table,
 )
@@ -53,8 +55,6 @@ __all__ = [
     "ConfidenceInterval",
     "bootstrap_ci",
     "bootstrap_metrics",
-    "evaluate_run",
-    "read_plants",
     "DEFAULT_EDGES_MM",
     "DEFAULT_INTERVALS",
     "TRAITS",
@@ -70,6 +70,7 @@ __all__ = [
     "interval_table",
     "metrics_table",
     "pairs_table",
+    "read_plants",
     "residual_summary",
     "view_table",
 ]

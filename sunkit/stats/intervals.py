@@ -108,7 +108,7 @@ def make_intervals(edges_mm: Sequence[float]) -> tuple[Interval, ...]:
     return tuple(out)
 
 
-#: the paper's interval edges read as centimetres, in mm (DATA_CONTRACT.md)
+#: the paper's interval edges read as centimetres, in mm (``data_manifests/CONTRACT.md``)
 DEFAULT_EDGES_MM: dict[str, tuple[float, ...]] = {"diameter": (170.0, 220.0), "thickness": (28.0, 40.0)}
 
 #: ``trait -> intervals`` for the default edges

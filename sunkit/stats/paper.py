@@ -1,7 +1,7 @@
 """The paper's measurement results (Tables 4-5) for side-by-side comparison, never for tuning.
 
-Source: Agriculture 2025, 15(21), 2180, 100 plants, measured = mean of the manual repeats (see
-``shared/PAPER_NUMBERS.md``). The paper prints "mm", but its interval edges (17, 22 for diameter;
+Source: Agriculture 2025, 15(21), 2180, Tables 4-5: 100 plants, measured = mean of the manual
+repeats. The paper prints "mm", but its interval edges (17, 22 for diameter;
 2.8, 4 for thickness) only make sense as centimetres for sunflower heads, and its MAE then matches
 its own relative statement (diameter MAE about 3 % of a typical head, thickness about 8 % of a rim).
 sunkit therefore reads the printed numbers as cm and reports them in mm (x 10); the printed value is

@@ -1,5 +1,6 @@
 """Tidy tables: per-plant pairs and agreement per trait and size interval.
 
+``read_plants`` reads a run's ``plants.csv`` (or a ``truth.csv``);
 ``pairs_table`` joins predictions with the reference into one long table (one row per plant and trait);
 ``metrics_table`` turns it into the metrics rows of ``metrics.csv``: for each trait the row ``overall``
 and one row per interval, columns ``trait, interval, n, r2, mae, rmse, bias, mape`` then the extras
@@ -10,16 +11,17 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from sunkit.errors import ValidationError
+from sunkit.errors import DataFileError, ValidationError
 from sunkit.stats.agreement import agreement_metrics
 from sunkit.stats.bootstrap import bootstrap_metrics
 from sunkit.stats.intervals import TRAITS, Interval, assign_intervals, resolve_intervals
 
-__all__ = ["CONTRACT_COLUMNS", "pairs_table", "interval_table", "metrics_table", "view_table", "residual_summary"]
+__all__ = ["CONTRACT_COLUMNS", "read_plants", "pairs_table", "interval_table", "metrics_table", "view_table", "residual_summary"]
 
 logger = logging.getLogger(__name__)
 
@@ -33,6 +35,34 @@ def _require(df: pd.DataFrame, columns: Sequence[str], what: str) -> None:
     missing = [c for c in columns if c not in df.columns]
     if missing:
         raise ValidationError(f"{what}: missing column(s) {missing}; got columns {list(df.columns)}")
+
+
+def read_plants(path) -> pd.DataFrame:
+    """Read a ``plants.csv`` (or ``truth.csv``): ``plant_id`` as str, numbers as float, blanks NaN.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The CSV (``plant_id, diameter_mm, thickness_mm``, ...; lengths in mm).
+
+    Returns
+    -------
+    DataFrame
+        One row per plant, the file's columns.
+
+    Raises
+    ------
+    DataFileError
+        When the file is missing or unreadable.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataFileError(f"{path}: file not found (expected a plants.csv with plant_id, diameter_mm, ...)")
+    try:
+        df = pd.read_csv(path, dtype={"plant_id": str}, keep_default_na=True)
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise DataFileError(f"{path}: cannot read as CSV ({exc})") from exc
+    return df
 
 
 def pairs_table(
@@ -269,7 +299,7 @@ def residual_summary(pairs: pd.DataFrame) -> pd.DataFrame:
         ``worst_plant`` and ``size_trend`` (Spearman correlation of the residual with the measured
         value: near 0 when the error does not grow or shrink with head size; NaN below 3 plants).
     """
-    from scipy.stats import spearmanr
+    from scipy.stats import spearmanr  # scipy.stats is slow to import: only for this summary
 
     _require(pairs, ["plant_id", "trait", "residual_mm", "measured_mm"], "pairs")
     rows = []

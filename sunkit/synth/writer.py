@@ -1,4 +1,4 @@
-"""Generate a synthetic dataset in the data contract (``shared/DATA_CONTRACT.md``).
+"""Generate a synthetic dataset in the data contract (``data_manifests/CONTRACT.md``).
 
 Layout of ``out_dir``::
 
@@ -146,17 +146,8 @@ def plant_scene(seed: int, index: int, *, camera: str = "mixed", profile: str | 
     """Build plant ``index`` of the dataset with ``seed``: head, pose of both views, scene, light.
 
     The plant and its poses are those :func:`synthesize_plant` renders (its first step), so a view
-    rendered from this scene shows the same plant from the same place.
-
-    Parameters
-    ----------
-    seed, index : int
-        The plant's randomness is ``SeedSequence(seed, spawn_key=(index,))``.
-    camera : str
-        ``"d435"``, ``"d455"``, ``"hd"`` or ``"mixed"``.
-    profile : str or Profile
-    image_scale : float
-        Scale of the camera image size (1.0 = the real sensor resolution).
+    rendered from this scene shows the same plant from the same place. The parameters are
+    :func:`synthesize_plant`'s.
     """
     prof = get_profile(profile) if isinstance(profile, str) else profile
     ss = np.random.SeedSequence(int(seed), spawn_key=(int(index),))

@@ -1,0 +1,163 @@
+"""Every setting of a segmentation predictor, in one frozen dataclass with the deployed defaults.
+
+:class:`PredictConfig` is the one place the predictor's defaults live: ``sunkit segment``,
+``sunkit measure --masks model``, :func:`sunkit.seg.predict.load_predictor` and the batch runners
+build or take one, and its :meth:`~PredictConfig.to_dict` is written whole into the provenance of
+their outputs. It imports without torch.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from sunkit.errors import ValidationError
+
+__all__ = ["MERGE_MODES", "PredictConfig"]
+
+MERGE_MODES = ("best", "union")
+
+
+@dataclass(frozen=True)
+class PredictConfig:
+    """Every setting of a :class:`Predictor`, with the deployed defaults.
+
+    Attributes
+    ----------
+    imgsz : int or None
+        Letterbox size in pixels (multiple of 32). None: the training image size stored in the weights
+        (:func:`~sunkit.seg.predict.load_predictor`), else 640.
+    conf : float
+        Detection confidence threshold.
+    iou : float
+        NMS IoU threshold.
+    max_det : int
+        Maximum detections per image.
+    classes : tuple of int or None
+        Dataset class of each model output class (e.g. ``(1,)`` for an edge-only model). None: the
+        mapping stored in the weights (:func:`~sunkit.seg.predict.load_predictor`), else ``0 .. nc-1``.
+    num_classes : int
+        Number of dataset classes in :attr:`SegResult.masks` (2).
+    merge : {"best", "union"}
+        How the per-class masks are made (module docstring).
+    auto : bool
+        Minimal (stride-multiple) letterbox padding instead of a square canvas.
+    refine_classes : tuple of int
+        Experimental: dataset classes whose mask probabilities are refined with a colour guided filter
+        on the original image before thresholding (:func:`sunkit.seg.masks.guided_filter`); default
+        none. With ground-truth prototypes at 320 px it raised the disc-surface IoU (front 0.956 ->
+        0.975) and lowered the disc-edge IoU (side 0.498 -> 0.487): ``(0,)`` is the only candidate.
+    refine_radius_px : int or None
+        Guided-filter radius; None: half a prototype cell in original pixels.
+    refine_eps : float
+        Guided-filter regularisation.
+    zoom : bool or None
+        Two-pass prediction (module docstring), for weights trained with zoom crops. None: as the
+        weights were trained (``zoom > 0`` in their training config, :func:`load_predictor`), else off.
+    zoom_margin : float
+        Side of the second-pass crop as a multiple of the head box's long side (>= 1).
+    zoom_conf : float
+        Confidence threshold of the first pass when it only places the crop (``conf`` if lower). A
+        small or distant head, or a side view showing little disc, is often found only weakly in the
+        whole image and then confidently in the magnified crop; the detections returned still pass
+        ``conf``.
+    flip_tta : bool
+        Test-time flip (:func:`sunkit.seg.tta.fuse_mirrored`): the (second-pass) image is also segmented
+        mirrored left-right, both runs down to ``zoom_conf``; the fused detections returned pass
+        ``conf``. On by default: with :attr:`mask_threshold` it lowered the end-to-end thickness MAPE on
+        held-out scenes (never the ``benchmark`` card), e.g. from 21.9 % to 16.8 %
+        (``benchmarks/segmentation.md``).
+    mask_threshold : tuple of float
+        Mask probability threshold per dataset class (0.5 = logit 0, the reference); a single value
+        (a float or a one-element sequence) is used for every class. Default ``(0.5, 0.6)``: the
+        edge's is raised because the rim thickness is the extent of the edge mask, and a mask that
+        spills onto petals or the back of the head widens it.
+    refiner : str or None
+        Second-stage disc-edge refiner (:mod:`sunkit.seg.refine`) that
+        :func:`~sunkit.seg.predict.load_predictor` loads:
+        ``"auto"`` (:data:`sunkit.seg.weights.DEFAULT_REFINER` when that file exists and was trained
+        on the weights), a refiner file, or None. In :attr:`Predictor.config` it records the refiner
+        in use: its file, ``"in memory"``, or None.
+    edge_weights : str or None
+        Single-task disc-edge model (one class, trained on side-view zoom crops, the paper's
+        independent edge task) that segments the zoom crop in place of the main model's disc edge,
+        in every view but a front view (:meth:`~sunkit.seg.predict.Predictor.predict`): ``"auto"``
+        (:data:`sunkit.seg.weights.DEFAULT_EDGE_WEIGHTS` when that file exists), a weights file, or
+        None (the main model's own edge). It runs with this config's ``flip_tta`` and edge
+        ``mask_threshold``. In :attr:`Predictor.config` it records the model in use.
+    """
+
+    imgsz: int | None = None
+    conf: float = 0.25
+    iou: float = 0.7
+    max_det: int = 300
+    classes: tuple[int, ...] | None = None
+    num_classes: int = 2
+    merge: str = "best"
+    auto: bool = True
+    refine_classes: tuple[int, ...] = ()
+    refine_radius_px: int | None = None
+    refine_eps: float = 1e-3
+    zoom: bool | None = None
+    zoom_margin: float = 1.4
+    zoom_conf: float = 0.05
+    flip_tta: bool = True
+    mask_threshold: tuple[float, ...] = (0.5, 0.6)
+    refiner: str | None = "auto"
+    edge_weights: str | None = "auto"
+
+    def __post_init__(self) -> None:
+        def put(name: str, value) -> None:  # normalise a field of the frozen instance
+            object.__setattr__(self, name, value)
+        if self.merge not in MERGE_MODES:
+            raise ValidationError(f"merge: expected one of {', '.join(MERGE_MODES)}, got {self.merge!r}")
+        imgsz = self.imgsz
+        if imgsz is not None:
+            if int(imgsz) != imgsz or imgsz < 32 or imgsz % 32:
+                raise ValidationError(f"imgsz: expected a positive multiple of 32, got {imgsz!r}")
+            put("imgsz", int(imgsz))
+        if not 0.0 <= self.conf <= 1.0:
+            raise ValidationError(f"conf: expected a value in [0, 1], got {self.conf!r}")
+        put("conf", float(self.conf))
+        put("iou", float(self.iou))
+        put("max_det", int(self.max_det))
+        put("classes", None if self.classes is None else tuple(int(c) for c in self.classes))
+        put("num_classes", int(self.num_classes))
+        put("auto", bool(self.auto))
+        put("refine_classes", tuple(int(c) for c in self.refine_classes))
+        put("refine_eps", float(self.refine_eps))
+        if not self.zoom_margin >= 1.0:
+            raise ValidationError(f"zoom_margin: expected a number >= 1, got {self.zoom_margin!r}")
+        if not 0.0 <= self.zoom_conf <= 1.0:
+            raise ValidationError(f"zoom_conf: expected a value in [0, 1], got {self.zoom_conf!r}")
+        put("zoom", None if self.zoom is None else bool(self.zoom))
+        put("zoom_margin", float(self.zoom_margin))
+        put("zoom_conf", float(self.zoom_conf))
+        put("flip_tta", bool(self.flip_tta))
+        thr = np.asarray(self.mask_threshold, dtype=np.float64)
+        if thr.ndim == 0 or thr.shape == (1,):  # one threshold for every class
+            thr = np.full(self.num_classes, thr.reshape(-1)[0])
+        if thr.shape != (self.num_classes,) or not ((thr > 0) & (thr < 1)).all():
+            raise ValidationError(
+                f"mask_threshold: expected one probability in (0, 1) or one per class ({self.num_classes}), "
+                f"got {self.mask_threshold!r}")
+        put("mask_threshold", tuple(float(t) for t in thr))
+        if self.refiner is not None:
+            put("refiner", os.fspath(self.refiner))
+        if self.edge_weights is not None:
+            put("edge_weights", os.fspath(self.edge_weights))
+
+    def replace(self, **changes) -> PredictConfig:
+        """A copy with ``changes`` applied (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """Every field, JSON-ready (tuples as lists): the record written into provenance."""
+        out = dataclasses.asdict(self)
+        for k, v in out.items():
+            if isinstance(v, tuple):
+                out[k] = list(v)
+        return out

@@ -1,0 +1,42 @@
+"""sunkit.measure.fuse: a plant's views fused into one measurement."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from sunkit.errors import ValidationError
+from sunkit.measure import ViewMeasurement, fuse_plant
+
+
+def test_fuse_plant_mean_max_and_disagreement():
+    f = ViewMeasurement("p1", "front", diameter_mm=200.0)
+    s = ViewMeasurement("p1", "side", diameter_mm=196.0, thickness_mm=30.0, flags="axis_from_band")
+    pm = fuse_plant([f, s], fuse="mean")
+    assert pm.diameter_mm == pytest.approx(198.0) and pm.thickness_mm == 30.0
+    assert pm.view_diff_mm == pytest.approx(-4.0) and pm.view_diff_pct == pytest.approx(-2.0)
+    assert pm.flags == "side:axis_from_band"
+    assert fuse_plant([f, s], fuse="max").diameter_mm == 200.0
+
+
+def test_fuse_plant_front_uses_side_when_front_outline_hidden():
+    f = ViewMeasurement("p1", "front", diameter_mm=200.0)
+    s = ViewMeasurement("p1", "side", diameter_mm=196.0, thickness_mm=30.0)
+    assert fuse_plant([f, s], fuse="front").diameter_mm == 200.0
+    hidden = ViewMeasurement("p1", "front", diameter_mm=120.0)
+    pm = fuse_plant([hidden, s], fuse="front")
+    assert pm.diameter_mm == 196.0 and "front_outline_occluded" in pm.flags
+
+
+def test_fuse_plant_ignores_failed_views():
+    f = ViewMeasurement("p1", "front", status="failed", error="empty")
+    s = ViewMeasurement("p1", "side", diameter_mm=196.0, thickness_mm=30.0)
+    pm = fuse_plant([f, s])
+    assert pm.diameter_mm == 196.0 and math.isnan(pm.diameter_front_mm) and pm.n_views == 1
+    assert math.isnan(fuse_plant([], plant_id="x").diameter_mm)
+
+
+def test_fuse_plant_rejects_bad_fuse():
+    with pytest.raises(ValidationError, match="fuse"):
+        fuse_plant([], fuse="median")

@@ -1,0 +1,82 @@
+"""sunkit.measure.side: rim thickness and diameter of analytic side views."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from test_measure_helpers import side_head
+
+import sunkit.measure.side as side_module
+from sunkit.errors import ValidationError
+from sunkit.measure import MeasureConfig, measure_view
+
+
+def test_measure_view_side_cylinder_thickness_and_diameter():
+    cap, masks = side_head()
+    vm = measure_view(cap, masks, view="side")
+    assert vm.status == "ok", vm.error
+    assert vm.thickness_mm == pytest.approx(30.0, rel=0.04)
+    assert vm.diameter_mm == pytest.approx(200.0, rel=0.04)
+    assert vm.axis_source in ("disc", "band")
+
+
+def test_measure_view_side_rotation_and_translation_invariant():
+    t = [
+        measure_view(*side_head(center=c, towards_deg=b, roll_deg=r), view="side").thickness_mm
+        for c, b, r in (((0, 0, 900), 12, 0), ((80, 40, 950), 20, 10), ((-60, -30, 850), 6, -8))
+    ]
+    np.testing.assert_allclose(t, 30.0, rtol=0.05)
+
+
+def test_measure_view_side_noise_robust():
+    vm = measure_view(*side_head(noise=2.0, seed=4), view="side")
+    assert vm.thickness_mm == pytest.approx(30.0, rel=0.08)
+
+
+def test_measure_view_side_without_edge_fails_no_edge_visible():
+    cap, masks = side_head()
+    masks = masks.copy()
+    masks[1] = False
+    vm = measure_view(cap, masks, view="side")
+    assert vm.status == "failed" and "not visible" in vm.error
+    assert "no_edge_visible" in vm.flags
+
+
+def test_measure_view_axis_search_subset_keeps_thickness():
+    cap, masks = side_head(noise=0.5)
+    full = measure_view(cap, masks, view="side", config=MeasureConfig(axis_search_points=0))
+    sub = measure_view(cap, masks, view="side", config=MeasureConfig(axis_search_points=100))
+    assert full.n_points > 300  # every 4th point or so enters the axis search
+    assert sub.thickness_mm == pytest.approx(full.thickness_mm, rel=0.01)
+    assert sub.diameter_mm == pytest.approx(full.diameter_mm, rel=0.01)
+    with pytest.raises(ValidationError, match="axis_search_points"):
+        MeasureConfig(axis_search_points=-1)
+
+
+def test_measure_thickness_reports_points_on_both_boundary_planes(monkeypatch):
+    cap, masks = side_head()
+    vm = measure_view(cap, masks, view="side")
+    assert vm.status == "ok" and "thickness_withheld_boundary_hidden" not in vm.flags
+    # a clean band: both boundary curves are fully visible, each plane carries many outline points
+    seen = []
+    orig = side_module.measure_thickness
+
+    def spy(*a, **k):
+        res = orig(*a, **k)
+        seen.append(res)
+        return res
+
+    monkeypatch.setattr(side_module, "measure_thickness", spy)
+    measure_view(cap, masks, view="side")
+    monkeypatch.undo()
+    assert seen and seen[-1].method == "planes"
+    assert min(seen[-1].n_upper, seen[-1].n_lower) >= 20
+    # asking for more curve points than the outline has withholds the thickness, keeps the width
+    need = max(seen[-1].n_upper, seen[-1].n_lower) + 1
+    vm2 = measure_view(cap, masks, view="side", config=MeasureConfig(min_curve_points=need))
+    assert vm2.status == "ok"
+    assert math.isnan(vm2.thickness_mm)
+    assert "thickness_withheld_boundary_hidden" in vm2.flags
+    assert vm2.diameter_mm == pytest.approx(vm.diameter_mm)
