@@ -46,3 +46,30 @@ def test_measure_view_is_unchanged_by_image_margins(view, with_polygons):
         va, vb = getattr(a, name), getattr(b, name)
         assert (math.isnan(va) and math.isnan(vb)) or va == pytest.approx(vb, rel=1e-9, abs=1e-9), name
     assert a.flags == b.flags
+
+
+def test_mask_box_and_window():
+    from sunkit.measure.window import mask_box, mask_window
+
+    m = np.zeros((2, 20, 30), bool)
+    assert mask_box(m) is None and mask_window(m, 3) == (0, 20, 0, 30)
+    m[0, 5:8, 10:12] = True
+    m[1, 9, 20] = True
+    assert mask_box(m) == (5, 10, 10, 21)
+    assert mask_window(m, 3) == (2, 13, 7, 24) == mask_window(m, 3, mask_box(m))
+    assert mask_window(m, 100) == (0, 20, 0, 30)  # clipped to the image
+
+
+def test_view_window_depth_from_a_larger_converted_window_is_the_same():
+    # the one depth-to-mm conversion of measure_view: a slice of a larger window gives the same array
+    from sunkit.measure import MeasureConfig
+    from sunkit.measure.window import ViewWindow, mask_window, window_pad_px
+
+    cap, masks = side_head()
+    cfg = MeasureConfig()
+    mine = ViewWindow(cap, masks, "side", cfg, None)
+    wy0, wy1, wx0, wx1 = mask_window(masks, window_pad_px(cfg) + 5)
+    depth_mm = cap.depth[wy0:wy1, wx0:wx1].astype(np.float64) * cap.intrinsics.mm_per_unit
+    given = ViewWindow(cap, masks, "side", cfg, None, depth_mm=depth_mm, depth_origin=(wx0, wy0))
+    assert given.origin == mine.origin and given.depth.flags.c_contiguous
+    np.testing.assert_array_equal(given.depth, mine.depth)

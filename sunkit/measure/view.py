@@ -24,7 +24,7 @@ from sunkit.measure.fragments import drop_stray_fragments
 from sunkit.measure.front import measure_front
 from sunkit.measure.results import ViewMeasurement
 from sunkit.measure.side import measure_side
-from sunkit.measure.window import ViewWindow, mask_window
+from sunkit.measure.window import ViewWindow, mask_box, mask_window, window_pad_px
 
 __all__ = ["measure_view"]
 
@@ -78,16 +78,21 @@ def measure_view(
         )
     m = m.astype(bool)
     pid = "" if capture.plant_id is None else str(capture.plant_id)
-    # fragments are labelled in the window around every mask pixel, not the whole image
-    y0, y1, x0, x1 = mask_window(m, 1)
+    # one crop and one depth-to-mm conversion per capture: the measuring window (the masks' box grown
+    # by its pad) holds the depth in mm; stray fragments are labelled in the box grown by 1 px inside it
+    box = mask_box(m)
+    wy0, wy1, wx0, wx1 = mask_window(m, window_pad_px(cfg), box)
+    depth_mm = capture.depth[wy0:wy1, wx0:wx1].astype(np.float64) * capture.intrinsics.mm_per_unit
+    y0, y1, x0, x1 = mask_window(m, 1, box)
     win, polygons, n_stray = drop_stray_fragments(
-        m[:, y0:y1, x0:x1], capture.depth[y0:y1, x0:x1], capture.intrinsics.fx, polygons,
-        mm_per_unit=capture.intrinsics.mm_per_unit, margin=cfg.stray_margin, image_size=(w, h), origin=(x0, y0),
+        m[:, y0:y1, x0:x1], depth_mm[y0 - wy0 : y1 - wy0, x0 - wx0 : x1 - wx0], capture.intrinsics.fx, polygons,
+        mm_per_unit=1.0, margin=cfg.stray_margin, image_size=(w, h), origin=(x0, y0),
     )
-    if n_stray:
+    if n_stray:  # the masks shrink: their window is found again (inside the first one)
         m = m.copy()
         m[:, y0:y1, x0:x1] = win
-    run = ViewWindow(capture, m, view, cfg, polygons)
+        box = None
+    run = ViewWindow(capture, m, view, cfg, polygons, depth_mm=depth_mm, depth_origin=(wx0, wy0), box=box)
     if n_stray:
         run.flag("stray_fragments_dropped")
     common = dict(plant_id=pid, view=view, method=_method(cfg, view), params=cfg.to_dict())

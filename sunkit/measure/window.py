@@ -19,13 +19,25 @@ from sunkit.errors import MeasurementError
 from sunkit.measure.config import MeasureConfig
 from sunkit.measure.outline import class_polygons, region_boundary_px
 
-__all__ = ["SURFACE", "EDGE", "ViewWindow", "mask_window"]
+__all__ = ["SURFACE", "EDGE", "ViewWindow", "mask_box", "mask_window", "window_pad_px"]
 
 #: class indices of the masks: disc_surface, disc_edge
 SURFACE, EDGE = 0, 1
 
 
-def mask_window(masks: np.ndarray, pad_px: int) -> tuple[int, int, int, int]:
+def mask_box(masks: np.ndarray) -> tuple[int, int, int, int] | None:
+    """The bounding box of every mask pixel: rows ``y0:y1`` and columns ``x0:x1``, or None when every
+    mask of ``masks`` ((C, H, W) bool) is empty."""
+    union = masks.any(0)
+    rows = np.flatnonzero(union.any(1))
+    if len(rows) == 0:
+        return None
+    cols = np.flatnonzero(union.any(0))
+    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+
+
+def mask_window(masks: np.ndarray, pad_px: int, box: tuple[int, int, int, int] | None = None
+                ) -> tuple[int, int, int, int]:
     """The window around every mask pixel: the union bounding box grown by ``pad_px``.
 
     Parameters
@@ -34,6 +46,8 @@ def mask_window(masks: np.ndarray, pad_px: int) -> tuple[int, int, int, int]:
         Class masks.
     pad_px : int
         Margin added on every side, pixels (clipped to the image).
+    box : (y0, y1, x0, x1), optional
+        :func:`mask_box` of ``masks`` when it is known already.
 
     Returns
     -------
@@ -41,13 +55,16 @@ def mask_window(masks: np.ndarray, pad_px: int) -> tuple[int, int, int, int]:
         Rows ``y0:y1`` and columns ``x0:x1`` of the window; the whole image when every mask is empty.
     """
     _, h, w = masks.shape
-    union = masks.any(0)
-    rows = np.flatnonzero(union.any(1))
-    if len(rows) == 0:
+    box = mask_box(masks) if box is None else box
+    if box is None:
         return 0, h, 0, w
-    cols = np.flatnonzero(union.any(0))
-    return (max(int(rows[0]) - pad_px, 0), min(int(rows[-1]) + pad_px + 1, h),
-            max(int(cols[0]) - pad_px, 0), min(int(cols[-1]) + pad_px + 1, w))
+    y0, y1, x0, x1 = box
+    return max(y0 - pad_px, 0), min(y1 + pad_px, h), max(x0 - pad_px, 0), min(x1 + pad_px, w)
+
+
+def window_pad_px(cfg: MeasureConfig) -> int:
+    """Margin of a view's measuring window around its masks, pixels (room for the depth filters)."""
+    return max(16, cfg.outlier_window_px // 2 + cfg.erode_px + 2)
 
 
 class ViewWindow:
@@ -63,6 +80,14 @@ class ViewWindow:
     cfg : MeasureConfig
     polygons : dict, list of LabelInstance or None
         Sub-pixel outlines (as in :func:`sunkit.measure.measure_view`).
+    depth_mm : (h', w') float64, optional, keyword-only
+        The capture's depth in mm over a window that contains this view's window (the one
+        depth-to-mm conversion of a capture), its top-left pixel at image pixel ``depth_origin``;
+        default: converted here from ``capture.depth``.
+    depth_origin : (int, int), keyword-only
+        Image pixel ``(x0, y0)`` of ``depth_mm``'s top-left pixel.
+    box : (y0, y1, x0, x1), optional, keyword-only
+        :func:`mask_box` of ``masks`` when it is known already.
 
     Attributes
     ----------
@@ -86,16 +111,21 @@ class ViewWindow:
         Share of the measured region's pixels with depth (NaN until :meth:`check_region`).
     """
 
-    def __init__(self, capture, masks: np.ndarray, view: str, cfg: MeasureConfig, polygons) -> None:
+    def __init__(self, capture, masks: np.ndarray, view: str, cfg: MeasureConfig, polygons, *,
+                 depth_mm: np.ndarray | None = None, depth_origin: tuple[int, int] = (0, 0),
+                 box: tuple[int, int, int, int] | None = None) -> None:
         h, w = masks.shape[1:]
-        pad = max(16, cfg.outlier_window_px // 2 + cfg.erode_px + 2)
-        y0, y1, x0, x1 = mask_window(masks, pad)
+        y0, y1, x0, x1 = mask_window(masks, window_pad_px(cfg), box)
         self.image_size = (w, h)
         self.origin = (x0, y0)
         self.border = [touches_border(m) for m in masks]  # against the whole image's border
         intr = capture.intrinsics
         self.intr = replace(intr, cx=intr.cx - x0, cy=intr.cy - y0, width=x1 - x0, height=y1 - y0)
-        self.depth = capture.depth[y0:y1, x0:x1].astype(np.float64) * intr.mm_per_unit
+        if depth_mm is None:
+            self.depth = capture.depth[y0:y1, x0:x1].astype(np.float64) * intr.mm_per_unit
+        else:
+            ox, oy = depth_origin
+            self.depth = np.ascontiguousarray(depth_mm[y0 - oy : y1 - oy, x0 - ox : x1 - ox])
         self.masks = masks[:, y0:y1, x0:x1]
         self.view = view
         self.cfg = cfg
