@@ -45,15 +45,14 @@ def _data(root: Path) -> None:
 
 
 def _edge_iou(seg_csv: Path) -> pd.DataFrame:
-    from sunkit.batch import masks_from_labels
-    from sunkit.io import read_capture, read_samples
+    from sunkit.io import rasterize_labels, read_capture, read_labels, read_samples
 
     pred = read_samples(seg_csv)
     rows = []
     for r in pred.itertuples(index=False):
         h, w = read_capture(r.color, r.depth, r.intrinsics).shape
-        gt = masks_from_labels(r.gt_labels, h, w)[1]
-        pm = masks_from_labels(r.labels, h, w)[1] if r.labels else np.zeros_like(gt)
+        gt = rasterize_labels(read_labels(r.gt_labels), h, w)[1]
+        pm = rasterize_labels(read_labels(r.labels), h, w)[1] if r.labels else np.zeros_like(gt)
         union = np.logical_or(pm, gt).sum()
         rows.append({"plant_id": r.plant_id, "edge_iou": float(np.logical_and(pm, gt).sum() / union) if union else np.nan})
     return pd.DataFrame(rows)
