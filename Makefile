@@ -9,7 +9,7 @@ DEB_LIBS := libusb-1.0-0 libgl1 libgomp1
 # test workers: 2 cores here
 PYTEST_WORKERS ?= 2
 
-.PHONY: all demo test lab lint sysdeps venv clean bench weights docs
+.PHONY: all demo test lab lint sysdeps venv clean bench weights edge-crops edge-curve docs
 
 all: test
 
@@ -63,6 +63,16 @@ weights: $(STAMP)
 	$(PY) -c "from sunkit.seg.weights import export_weights; export_weights('runs/train_zoom4/last.pt', 'runs/train_zoom4/mbla-yolo-zoom-finetune-3.pt')"
 	$(VENV)/bin/sunkit train --config benchmarks/recipes/mbla-yolo.5-zoom-finetune-4.train.yaml
 	$(PY) -c "from sunkit.seg.weights import export_weights; export_weights('runs/train_zoom6/last.pt', 'sunkit/weights/mbla-yolo.pt')"
+
+# the disc-edge model's training stream: 20,000 side-view zoom crops of seed 5000, thin rims
+# over-represented (resumable; about 4 crops/s per core, 1.4 h on one core, 4.6 GB; git-ignored)
+edge-crops: $(STAMP)
+	$(VENV)/bin/sunkit synth-crops data/edge_crops/train_s5000 --crops 20000 --seed 5000 --thick-keep 0.6 -q
+
+# the edge model's learning curve (benchmarks/segmentation.md): 1k, 5k and 20k crops at 1,000 optimiser
+# steps each, scored on held-out and training scenes (about 50 min of one core per point; resumable)
+edge-curve: edge-crops
+	$(PY) benchmarks/edge_learning_curve.py curve
 
 # the HTML reference of the public API (pdoc, numpydoc docstrings) -> docs/_build/index.html;
 # any pdoc warning is an error (tests/test_docs.py builds it too, so `make test` fails on one)
