@@ -99,3 +99,14 @@ def test_cli_synth_crops_writes_a_crop_set(tmp_path):
     assert len(df) == 1 and df.iloc[0]["view"] == "side"
     bad = CliRunner().invoke(app, ["synth-crops", str(tmp_path / "d"), "--thick-keep", "0"])
     assert bad.exit_code == 2 and "thick_keep" in bad.output
+
+
+def test_write_crop_set_in_parallel_writes_the_same_bytes(tmp_path):
+    spec = CropSpec(seed=4, camera="d435")
+    one = read_samples(write_crop_set(tmp_path / "one", 3, spec, progress=False, chunk=2))
+    two = read_samples(write_crop_set(tmp_path / "two", 3, spec, progress=False, chunk=2, workers=2))
+    assert one["plant_id"].tolist() == two["plant_id"].tolist()
+    for a, b in zip(one["color"], two["color"], strict=True):
+        assert open(a, "rb").read() == open(b, "rb").read()
+    with pytest.raises(ValidationError, match="workers"):
+        write_crop_set(tmp_path / "three", 1, spec, workers=0)

@@ -43,13 +43,16 @@ def synth_crops(
         "--thick-keep", min=0.0, max=1.0,
         help="Keep a plant whose rim is at least 28 mm thick with this probability (thin rims over-represented).",
     )] = 0.6,
+    workers: Annotated[
+        int, typer.Option("--workers", min=1, help="Worker processes (the bytes do not depend on it).")
+    ] = 1,
     quiet: Quiet = False,
 ) -> None:
     """Render side-view zoom crops (one per plant) to train the disc-edge model."""
     from sunkit.synth.crops import CropSpec, write_crop_set
 
     out = write_crop_set(out_dir, crops, CropSpec(seed=seed, camera=camera, profile=profile, thick_keep=thick_keep),
-                         progress=not quiet)
+                         progress=not quiet, workers=workers)
     typer.echo(f"wrote {out}")
 
 

@@ -215,12 +215,33 @@ def _write_one(out: Path, spec: CropSpec, index: int) -> dict:
             "disc_px": int(crop.masks[0].sum()), "edge_px": int(crop.masks[1].sum())}
 
 
+def _write_one_star(args: tuple) -> dict:
+    return _write_one(*args)
+
+
 def write_crop_set(out_dir: str | Path, n_crops: int, spec: CropSpec, *, first_index: int = 0,
-                   progress: bool = True, chunk: int = 250) -> Path:
+                   progress: bool = True, chunk: int = 250, workers: int = 1) -> Path:
     """Write (or complete) a crop set of ``n_crops`` kept plants from index ``first_index`` on.
 
     Resumable: the rows already in ``out_dir/samples.csv`` are kept and generation goes on after
     the last index written (``samples.csv`` is rewritten every ``chunk`` crops).
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The crop set's folder (``samples.csv``, ``crop_spec.json``, ``crops/``).
+    n_crops : int
+        Crops the set holds when this returns.
+    spec : CropSpec
+        How they are drawn; a folder written with another spec raises :class:`ValidationError`.
+    first_index : int, keyword-only
+        Plant index of a new set's first candidate.
+    progress : bool, keyword-only
+        Show a progress bar.
+    chunk : int, keyword-only
+        Crops rendered between two writes of ``samples.csv``.
+    workers : int, keyword-only
+        Processes rendering crops in parallel (spawned); the files and rows do not depend on it.
 
     Returns
     -------
@@ -229,6 +250,8 @@ def write_crop_set(out_dir: str | Path, n_crops: int, spec: CropSpec, *, first_i
     """
     if int(n_crops) < 1:
         raise ValidationError(f"n_crops: expected >= 1, got {n_crops}")
+    if int(workers) < 1:
+        raise ValidationError(f"workers: expected >= 1, got {workers}")
     out = Path(out_dir)
     (out / "crops").mkdir(parents=True, exist_ok=True)
     csv = out / "samples.csv"
@@ -239,14 +262,28 @@ def write_crop_set(out_dir: str | Path, n_crops: int, spec: CropSpec, *, first_i
     spec_file.write_text(json.dumps(spec.to_dict(), indent=2, sort_keys=True) + "\n")
     index = int(rows[-1]["index"]) + 1 if rows else int(first_index)
     bar = tqdm(total=int(n_crops), initial=min(len(rows), int(n_crops)), disable=not progress, desc="crops")
-    while len(rows) < int(n_crops):
-        if keep_plant(spec, index):
-            rows.append(_write_one(out, spec, index))
-            bar.update(1)
-            if len(rows) % chunk == 0:
-                write_samples(pd.DataFrame(rows), csv)
-        index += 1
-    bar.close()
+    pool = None
+    if int(workers) > 1:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(int(workers), mp_context=mp.get_context("spawn"))
+    try:
+        while len(rows) < int(n_crops):
+            todo = []  # the next kept plants, at most one chunk
+            while len(todo) < min(int(chunk), int(n_crops) - len(rows)):
+                if keep_plant(spec, index):
+                    todo.append((out, spec, index))
+                index += 1
+            made = pool.map(_write_one_star, todo) if pool is not None else map(_write_one_star, todo)
+            for row in made:
+                rows.append(row)
+                bar.update(1)
+            write_samples(pd.DataFrame(rows), csv)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+        bar.close()
     write_samples(pd.DataFrame(rows[: int(n_crops)] if len(rows) > n_crops else rows), csv)
     return csv
 

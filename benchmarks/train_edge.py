@@ -1,0 +1,84 @@
+"""Train the single-task disc-edge model in one command, on a GPU when there is one.
+
+Usage::
+
+    .venv/bin/python benchmarks/train_edge.py --out runs/edge_gpu [--device cuda] [--crops 100000]
+        [--render-workers 16] [--loader-workers 8] [--batch 64] [--imgsz 320] [--epochs 60]
+        [--max-batches 250] [--lr0 0.001] [--seed 5000] [--init sunkit/weights/mbla-yolo.pt]
+
+Steps, each skipped when its output exists (a killed run goes on where it stopped):
+
+1. the crop stream: ``--crops`` side-view zoom crops of seed ``--seed`` (thin rims over-represented)
+   rendered by ``--render-workers`` CPU processes into ``OUT/crops`` (``sunkit synth-crops``);
+2. training: the recipe ``benchmarks/recipes/edge.learning_curve.train.yaml`` with these settings,
+   on ``--device`` (``cuda`` uses mixed precision, ``TrainConfig.amp``) with ``--loader-workers``
+   data-loading processes, resumed from ``OUT/train/last.pt``;
+3. the export ``OUT/edge.pt`` (the last epoch's EMA weights) for ``PredictConfig.edge_weights`` /
+   ``sunkit segment --edge-weights``.
+
+Score it with ``benchmarks/edge_learning_curve.py eval data/lc_eval/tune_s777 --out DIR --edge
+OUT/edge.pt``. ``--device cpu`` with tiny settings runs the same steps on a laptop (the test does).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--device", default="cuda")
+    p.add_argument("--crops", type=int, default=100_000)
+    p.add_argument("--seed", type=int, default=5000)
+    p.add_argument("--thick-keep", type=float, default=0.6)
+    p.add_argument("--render-workers", type=int, default=16)
+    p.add_argument("--loader-workers", type=int, default=8)
+    p.add_argument("--threads", type=int, default=4)
+    p.add_argument("--batch", type=int, default=64)
+    p.add_argument("--imgsz", type=int, default=320)
+    p.add_argument("--epochs", type=int, default=60)
+    p.add_argument("--max-batches", type=int, default=250)
+    p.add_argument("--lr0", type=float, default=1e-3)
+    p.add_argument("--init", type=Path, default=ROOT / "sunkit" / "weights" / "mbla-yolo.pt")
+    p.add_argument("--recipe", type=Path, default=ROOT / "benchmarks" / "recipes" / "edge.learning_curve.train.yaml")
+    ns = p.parse_args(argv)
+
+    from sunkit.seg.train import train
+    from sunkit.seg.train_config import TrainConfig
+    from sunkit.seg.weights import export_weights
+    from sunkit.synth.crops import CropSpec, write_crop_set
+
+    out = ns.out
+    times = {}
+    t = time.perf_counter()
+    csv = write_crop_set(out / "crops", ns.crops, CropSpec(seed=ns.seed, thick_keep=ns.thick_keep),
+                         workers=ns.render_workers, progress=False)
+    times["render_s"] = round(time.perf_counter() - t, 1)
+    run = out / "train"
+    weights = out / "edge.pt"
+    if not weights.is_file():
+        cfg = TrainConfig.from_yaml(ns.recipe).replace(
+            data=str(csv), out=str(run), device=ns.device, amp=ns.device.startswith("cuda"),
+            workers=ns.loader_workers, threads=ns.threads, batch=ns.batch, nbs=ns.batch, imgsz=ns.imgsz,
+            epochs=ns.epochs, max_batches=ns.max_batches, lr0=ns.lr0, init_weights=str(ns.init),
+            resume=(run / "last.pt").is_file(),
+        )
+        t = time.perf_counter()
+        train(cfg)
+        times["train_s"] = round(time.perf_counter() - t, 1)
+        export_weights(run / "last.pt", weights)
+    summary = {"weights": str(weights), "crops": ns.crops, "device": ns.device, **times}
+    (out / "train_edge.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(json.dumps(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

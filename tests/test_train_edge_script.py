@@ -1,0 +1,31 @@
+"""benchmarks/train_edge.py, the one-command edge-model training, in miniature on the CPU.
+
+It runs as a script (a subprocess), as a user runs it: render a few crops with two processes,
+train one short epoch, export the weights, and a second call finds everything done.
+"""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.slow
+def test_train_edge_script_runs_end_to_end_on_the_cpu(tmp_path):
+    cmd = [sys.executable, str(ROOT / "benchmarks" / "train_edge.py"), "--out", str(tmp_path / "e"),
+           "--device", "cpu", "--crops", "4", "--render-workers", "2", "--loader-workers", "0", "--threads", "1",
+           "--batch", "2", "--imgsz", "64", "--epochs", "1", "--max-batches", "2"]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=600)
+    summary = json.loads((tmp_path / "e" / "train_edge.json").read_text())
+    assert (tmp_path / "e" / "edge.pt").is_file() and summary["device"] == "cpu" and "train_s" in summary
+
+    from sunkit.seg.weights import read_weights_meta
+
+    meta = read_weights_meta(tmp_path / "e" / "edge.pt")
+    assert meta["classes"] == [1] and meta["imgsz"] == 64
+    again = subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=600)
+    assert "train_s" not in json.loads(again.stdout.strip().splitlines()[-1])  # nothing left to train
