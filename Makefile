@@ -9,7 +9,7 @@ DEB_LIBS := libusb-1.0-0 libgl1 libgomp1
 # test workers: 2 cores here
 PYTEST_WORKERS ?= 2
 
-.PHONY: all demo test lab lint sysdeps venv clean bench weights edge-crops edge-curve docs
+.PHONY: all demo test lab lint sysdeps venv clean bench weights weights-edge edge-crops edge-curve docs
 
 all: test
 
@@ -63,6 +63,13 @@ weights: $(STAMP)
 	$(PY) -c "from sunkit.seg.weights import export_weights; export_weights('runs/train_zoom4/last.pt', 'runs/train_zoom4/mbla-yolo-zoom-finetune-3.pt')"
 	$(VENV)/bin/sunkit train --config benchmarks/recipes/mbla-yolo.5-zoom-finetune-4.train.yaml
 	$(PY) -c "from sunkit.seg.weights import export_weights; export_weights('runs/train_zoom6/last.pt', 'sunkit/weights/mbla-yolo.pt')"
+
+# the shipped disc-edge model from scratch: 5,000 side-view crops (about 21 min on one core), then
+# 1,000 optimiser steps from the shipped weights' edge row (68 min on one CPU thread), exported
+weights-edge: $(STAMP)
+	$(VENV)/bin/sunkit synth-crops data/edge_crops/ship_5000 --crops 5000 --seed 5000 --thick-keep 0.6 -q
+	$(VENV)/bin/sunkit train --config benchmarks/recipes/edge.learning_curve.train.yaml --data data/edge_crops/ship_5000/samples.csv --out runs/edge
+	$(PY) -c "from sunkit.seg.weights import export_weights; export_weights('runs/edge/last.pt', 'sunkit/weights/mbla-yolo-edge.pt')"
 
 # the disc-edge model's training stream: 20,000 side-view zoom crops of seed 5000, thin rims
 # over-represented (resumable; about 4 crops/s per core, 1.4 h on one core, 4.6 GB; git-ignored)

@@ -110,3 +110,11 @@ def test_write_crop_set_in_parallel_writes_the_same_bytes(tmp_path):
         assert open(a, "rb").read() == open(b, "rb").read()
     with pytest.raises(ValidationError, match="workers"):
         write_crop_set(tmp_path / "three", 1, spec, workers=0)
+
+
+def test_write_crop_set_never_shrinks_a_larger_set(tmp_path):
+    spec = CropSpec(seed=6, camera="d435")
+    csv = write_crop_set(tmp_path / "s", 2, spec, progress=False)
+    before = csv.read_bytes()
+    write_crop_set(tmp_path / "s", 1, spec, progress=False)
+    assert csv.read_bytes() == before

@@ -224,7 +224,8 @@ def write_crop_set(out_dir: str | Path, n_crops: int, spec: CropSpec, *, first_i
     """Write (or complete) a crop set of ``n_crops`` kept plants from index ``first_index`` on.
 
     Resumable: the rows already in ``out_dir/samples.csv`` are kept and generation goes on after
-    the last index written (``samples.csv`` is rewritten every ``chunk`` crops).
+    the last index written (``samples.csv`` is rewritten every ``chunk`` crops); a set that already
+    holds ``n_crops`` or more is left unchanged.
 
     Parameters
     ----------
@@ -284,8 +285,9 @@ def write_crop_set(out_dir: str | Path, n_crops: int, spec: CropSpec, *, first_i
         if pool is not None:
             pool.shutdown()
         bar.close()
-    write_samples(pd.DataFrame(rows[: int(n_crops)] if len(rows) > n_crops else rows), csv)
-    return csv
+    if not csv.is_file():
+        write_samples(pd.DataFrame(rows), csv)
+    return csv  # a set already larger than n_crops is left as it is
 
 
 def crops_per_second(spec: CropSpec, n: int = 10) -> float:
