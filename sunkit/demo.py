@@ -16,7 +16,7 @@ from sunkit.batch import run_measure
 from sunkit.datasets import build_dataset, load_card, verify_dataset
 from sunkit.errors import ValidationError
 from sunkit.evaluation import evaluate_run
-from sunkit.seg.weights import DEFAULT_WEIGHTS
+from sunkit.seg.weights import DEFAULT_EDGE_WEIGHTS, DEFAULT_WEIGHTS
 
 __all__ = ["run_demo"]
 
@@ -59,7 +59,8 @@ def run_demo(out_dir: str | Path, *, data_dir: str | Path = "data/demo", progres
     if masks == "labels":
         lines.append(f"masks     label polygons (no shipped weights at {weights})")
     else:
-        lines.append(f"masks     MBLA-YOLO ({weights.name})")
+        edge = f", disc edge {DEFAULT_EDGE_WEIGHTS.name}" if DEFAULT_EDGE_WEIGHTS.is_file() else ""
+        lines.append(f"masks     MBLA-YOLO ({weights.name}{edge})")
     views, plants = run_measure(
         data_dir / "samples.csv", out_dir, masks=masks, weights=weights if masks == "model" else None,
         fuse="front", progress=progress,
