@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import json
 import logging
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -52,7 +51,7 @@ from sunkit.synth.sensor import DepthSensor, apply_depth_sensor
 from sunkit.synth.writer import VIEWS, plant_scene
 
 __all__ = [
-    "CropSpec", "SideCrop", "head_box_px", "keep_plant", "synthesize_side_crop", "write_crop_set", "crops_per_second",
+    "CropSpec", "SideCrop", "head_box_px", "keep_plant", "synthesize_side_crop", "write_crop_set",
 ]
 
 log = logging.getLogger(__name__)
@@ -124,6 +123,10 @@ class SideCrop:
         Of the crop (principal point moved by ``-origin``; width = height = S).
     thickness_mm, diameter_mm : float
         The plant's exact rim thickness and disc diameter.
+    camera : str
+        The camera preset's name.
+    distance_mm : float
+        Distance of the side camera from the head centre.
     """
 
     color: np.ndarray
@@ -288,12 +291,3 @@ def write_crop_set(out_dir: str | Path, n_crops: int, spec: CropSpec, *, first_i
     if not csv.is_file():
         write_samples(pd.DataFrame(rows), csv)
     return csv  # a set already larger than n_crops is left as it is
-
-
-def crops_per_second(spec: CropSpec, n: int = 10) -> float:
-    """Rendering rate of :func:`synthesize_side_crop` over ``n`` plants (for planning)."""
-    t = time.perf_counter()
-    for i in range(n):
-        synthesize_side_crop(spec, i)
-    return n / max(time.perf_counter() - t, 1e-9)
-
