@@ -4,7 +4,8 @@
 2. segmentation masks from the shipped MBLA-YOLO weights (label polygons when no weights are shipped,
    said so in the summary: nothing is faked);
 3. point-cloud measurement of every capture and dual-view fusion per plant;
-4. agreement with the manual reference measurements (metrics.csv, report.html).
+4. agreement with the manual reference measurements (metrics.csv, report.html), and how often the
+   truth lies within ±2 standard uncertainties of each plant's numbers.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from sunkit.datasets import build_dataset, load_card, verify_dataset
 from sunkit.errors import ValidationError
 from sunkit.evaluation import evaluate_run
 from sunkit.seg.weights import DEFAULT_EDGE_WEIGHTS, DEFAULT_WEIGHTS
+from sunkit.stats import read_plants, uncertainty_coverage
 
 __all__ = ["run_demo"]
 
@@ -39,7 +41,8 @@ def run_demo(out_dir: str | Path, *, data_dir: str | Path = "data/demo", progres
     Returns
     -------
     str
-        Summary lines: dataset, mask source, captures measured, agreement per trait (mm, %).
+        Summary lines: dataset, mask source, captures measured, agreement per trait (mm, %), and the
+        share of plants whose truth lies within ±2u (:func:`sunkit.stats.uncertainty_coverage`).
     """
 
     out_dir, data_dir = Path(out_dir), Path(data_dir)
@@ -71,6 +74,8 @@ def run_demo(out_dir: str | Path, *, data_dir: str | Path = "data/demo", progres
                            truth_csv=data_dir / "truth.csv")
     for r in metrics[metrics["interval"] == "overall"].itertuples():
         lines.append(f"{r.trait:9s} n={r.n}  MAE={r.mae:.2f} mm  MAPE={r.mape:.2f} %  R2={r.r2:.3f}")
+    lines.append(_coverage_line(out_dir / "plants.csv", data_dir / "truth.csv")
+                 + (" (the budget covers the geometry, not segmentation error)" if masks == "model" else ""))
     lines.append(f"files     {out_dir}/views.csv plants.csv metrics.csv report.html")
     if masks == "model":
         # the same chain on the label polygons (oracle segmentation), to separate the model's error
@@ -81,5 +86,13 @@ def run_demo(out_dir: str | Path, *, data_dir: str | Path = "data/demo", progres
         lines.append("oracle    the same chain on label masks (segmentation error removed):")
         for r in om[om["interval"] == "overall"].itertuples():
             lines.append(f"{r.trait:9s} n={r.n}  MAE={r.mae:.2f} mm  MAPE={r.mape:.2f} %  R2={r.r2:.3f}")
+        lines.append(_coverage_line(oracle / "plants.csv", data_dir / "truth.csv"))
         lines.append(f"files     {oracle}/")
     return "\n".join(lines)
+
+
+def _coverage_line(plants_csv: Path, truth_csv: Path) -> str:
+    """One summary line: per trait, the share of plants whose truth lies within ±2u of the value."""
+    cov = uncertainty_coverage(read_plants(plants_csv), read_plants(truth_csv), k=2.0)
+    parts = [f"{r.trait} {100 * r.coverage:.1f} % of {r.n}" for r in cov.itertuples()]
+    return "truth ±2u " + ", ".join(parts)

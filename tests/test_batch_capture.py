@@ -66,8 +66,9 @@ def _task(dataset: Path, stem: str, **changes) -> MeasureTask:
 
 def test_measure_task_gives_the_shard_payload(dataset):
     payload = measure_task(_task(dataset, "p1_front"))
-    assert list(payload) == ["schema", "fingerprint", "row", "plant_id", "view", "record", "traceback"]
+    assert list(payload) == ["schema", "fingerprint", "row", "plant_id", "view", "record", "traceback", "geometry"]
     assert payload["record"]["status"] == "ok" and payload["traceback"] is None
+    assert payload["geometry"]["view"] == "front"  # what the view fitted (MeasuredGeometry.to_dict())
     json.dumps(payload)  # plain JSON
 
 
@@ -105,7 +106,7 @@ class _ColourPredictor:
 
     loads: list = []
 
-    def __init__(self, weights):
+    def __init__(self, weights, config=None, *, device="cpu"):
         self.loads.append(weights)
 
     def predict(self, color, *, view=None):
@@ -130,8 +131,8 @@ def test_run_measure_model_masks_load_once_and_hash_weights(dataset, tmp_path, m
     assert record["weights"] == {"path": str(weights), "sha256": hash_file(weights)}
     assert record["parameters"]["masks"] == "model"
     calls = []
-    real = capture.measure_capture
-    monkeypatch.setattr(capture, "measure_capture", lambda *a, **k: calls.append(1) or real(*a, **k))
+    real = capture._capture_masks
+    monkeypatch.setattr(capture, "_capture_masks", lambda *a, **k: calls.append(1) or real(*a, **k))
     weights.write_bytes(b"retrained weights")  # other weights: nothing can be reused on resume
     run_measure(dataset, out, progress=False, masks="model", weights=weights, resume=True)
     assert len(calls) == 8
@@ -142,7 +143,7 @@ def test_measure_capture_model_masks_of_the_wrong_shape_raise(dataset, monkeypat
         def predict(self, color, *, view=None):
             return types.SimpleNamespace(masks=np.zeros((2, 4, 4), bool))
 
-    monkeypatch.setattr(capture, "_PREDICTORS", {"w.pt": _Small()})
+    monkeypatch.setattr(capture, "_predictor", lambda weights, predict=None, device="cpu": _Small())
     color, depth, intr, _ = _files(dataset, "p1_front")
     with pytest.raises(MeasurementError, match="model masks have shape"):
         measure_capture(color, depth, intr, plant_id="p1", view="front", masks="model", weights="w.pt")

@@ -66,8 +66,8 @@ def test_run_measure_rerun_is_byte_identical(clean_run, dataset, tmp_path):
 def test_run_measure_resume_measures_nothing_when_finished(clean_run, dataset, tmp_path, monkeypatch):
     run_measure(dataset, tmp_path, masks="labels", progress=False)
     calls = []
-    real = capture.measure_capture
-    monkeypatch.setattr(capture, "measure_capture", lambda *a, **k: calls.append(a) or real(*a, **k))
+    real = capture._capture_masks
+    monkeypatch.setattr(capture, "_capture_masks", lambda *a, **k: calls.append(a) or real(*a, **k))
     run_measure(dataset, tmp_path, masks="labels", progress=False, resume=True)
     assert calls == []
     assert bh.table_bytes(tmp_path) == bh.table_bytes(clean_run)
@@ -82,8 +82,8 @@ def test_run_measure_resume_remeasures_a_changed_capture(dataset, tmp_path, monk
     bh.write_capture(front, data / "p2_front_color.png", data / "p2_front_depth.png", data / "p2_front.json")
     bh.write_labels(data / "p2_front.txt", bh.labels_from_masks(masks))
     calls = []
-    real = capture.measure_capture
-    monkeypatch.setattr(capture, "measure_capture", lambda *a, **k: calls.append(k["plant_id"]) or real(*a, **k))
+    real = capture._capture_masks
+    monkeypatch.setattr(capture, "_capture_masks", lambda *a, **k: calls.append(k["plant_id"]) or real(*a, **k))
     run_measure(csv, out, masks="labels", progress=False, resume=True)
     assert calls == ["p2"]
     fresh = tmp_path / "fresh"
@@ -212,7 +212,7 @@ def test_run_measure_synthetic_dataset_end_to_end(tmp_path, monkeypatch):
         if plant["status"] == "ok":
             assert plant["diameter_mm"] == max(sides)
     before = bh.table_bytes(tmp_path / "out")
-    monkeypatch.setattr(capture, "measure_capture", lambda *a, **k: pytest.fail("resume re-measured a capture"))
+    monkeypatch.setattr(capture, "_capture_masks", lambda *a, **k: pytest.fail("resume re-measured a capture"))
     run_measure(csv, tmp_path / "out", masks="labels", progress=False, fuse="max", resume=True)
     assert bh.table_bytes(tmp_path / "out") == before
 
@@ -220,3 +220,10 @@ def test_run_measure_synthetic_dataset_end_to_end(tmp_path, monkeypatch):
 def test_batch_imports_without_torch():
     code = "import sys, sunkit.batch; assert 'torch' not in sys.modules, 'sunkit.batch loaded torch'"
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_run_measure_writes_observations_beside_the_tables(clean_run):
+    from sunkit.batch.observations import observations_table
+    views = pd.read_csv(clean_run / "views.csv", dtype={"plant_id": str})
+    plants = pd.read_csv(clean_run / "plants.csv", dtype={"plant_id": str})
+    assert (clean_run / "observations.csv").read_text() == format_table(observations_table(views, plants))

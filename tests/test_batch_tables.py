@@ -24,7 +24,7 @@ def test_format_table_is_deterministic_text():
             "list": [[1, 2], (0.5,), "", None],
         }
     )
-    assert format_table(df) == "x_mm,n,ok,list\n0,1,true,1;2\n0.3333333333,,false,0.5\n,3,,\n,4,x,\n"
+    assert format_table(df) == "x_mm,n,ok,list\n0,1,true,1;2\n0.33,,false,0.5\n,3,,\n,4,x,\n"
 
 
 def _manifest(rows: list[tuple[str, str]]) -> pd.DataFrame:

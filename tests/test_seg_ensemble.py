@@ -1,5 +1,6 @@
 """sunkit.seg.ensemble: the anchor-wise ensemble averages boxes, scores and mask logits exactly."""
 
+import numpy as np
 import pytest
 import torch
 
@@ -88,10 +89,14 @@ def test_save_ensemble_round_trips_through_load_weights_and_the_predictor(tmp_pa
     ref, _ = EnsembleSeg([load_weights(fa)[0], load_weights(fb)[0]]).eval()(x)
     got, _ = model(x)
     torch.testing.assert_close(got, ref)
-    pred = load_predictor(out, PredictConfig(imgsz=64))
+    pred = load_predictor(out, PredictConfig(imgsz=64, backend="torch"))
     assert isinstance(pred.model, EnsembleSeg) and pred.config.zoom  # defaults follow the first member
-    res = pred.predict((torch.rand(48, 80, 3) * 255).to(torch.uint8).numpy())
+    image = (torch.rand(48, 80, 3) * 255).to(torch.uint8).numpy()
+    res = pred.predict(image)
     assert res.masks.shape == (2, 48, 80)
+    fast = load_predictor(out, PredictConfig(imgsz=64, backend="onnx"))  # the ensemble exports as one graph
+    assert not isinstance(fast.model, EnsembleSeg)
+    np.testing.assert_array_equal(fast.predict(image).masks, res.masks)
 
 
 def test_save_ensemble_refuses_mismatched_or_nested_members_and_oversized_files(tmp_path):

@@ -32,10 +32,11 @@ class MarkerModel(ContentModel):
     def forward(self, x):
         preds, proto = super().forward(x)
         preds = preds.clone()
-        blue = (x[0, 2] > 0.5) & (x[0, 0] < 0.5) & (x[0, 1] < 0.5)
-        cols = torch.nonzero(blue, as_tuple=True)[1]
-        left = len(cols) > 0 and cols.float().mean().item() < x.shape[3] / 2
-        preds[:, 5] = preds[:, 5].clamp(max=self.edge_score) if left else 0.0
+        for b in range(x.shape[0]):  # per image: the predictor sends an image and its mirror as one batch
+            blue = (x[b, 2] > 0.5) & (x[b, 0] < 0.5) & (x[b, 1] < 0.5)
+            cols = torch.nonzero(blue, as_tuple=True)[1]
+            left = len(cols) > 0 and cols.float().mean().item() < x.shape[3] / 2
+            preds[b, 5] = preds[b, 5].clamp(max=self.edge_score) if left else 0.0
         return preds, proto
 
 

@@ -93,17 +93,20 @@ class ContentModel(nn.Module):
         proto = torch.zeros(b, 32, h // 4, w // 4)
         proto[:, 0] = 10 * (F.avg_pool2d(red[:, None].float(), 4)[:, 0] - 0.5)
         proto[:, 1] = 10 * (F.avg_pool2d(green[:, None].float(), 4)[:, 0] - 0.5)
-        cols = []
-        for cls, ind in ((0, red[0]), (1, green[0])):
-            col = torch.zeros(4 + 2 + 32)
-            ys, xs = torch.nonzero(ind, as_tuple=True)
-            if len(xs):
-                x1, y1, x2, y2 = xs.min().item(), ys.min().item(), xs.max().item() + 1, ys.max().item() + 1
-                col[:4] = torch.tensor([(x1 + x2) / 2, (y1 + y2) / 2, x2 - x1, y2 - y1], dtype=torch.float32)
-                col[4 + cls] = 0.9 - 0.1 * cls
-                col[6 + cls] = 1.0
-            cols.append(col)
-        return torch.stack(cols, 1)[None].repeat(b, 1, 1), proto
+        per_image = []
+        for i in range(b):  # each image of the batch on its own (an image and its mirror come as one)
+            cols = []
+            for cls, ind in ((0, red[i]), (1, green[i])):
+                col = torch.zeros(4 + 2 + 32)
+                ys, xs = torch.nonzero(ind, as_tuple=True)
+                if len(xs):
+                    x1, y1, x2, y2 = xs.min().item(), ys.min().item(), xs.max().item() + 1, ys.max().item() + 1
+                    col[:4] = torch.tensor([(x1 + x2) / 2, (y1 + y2) / 2, x2 - x1, y2 - y1], dtype=torch.float32)
+                    col[4 + cls] = 0.9 - 0.1 * cls
+                    col[6 + cls] = 1.0
+                cols.append(col)
+            per_image.append(torch.stack(cols, 1))
+        return torch.stack(per_image), proto
 
 
 def _thin_rim_scene():

@@ -10,6 +10,7 @@ the capture's shard payload (:mod:`sunkit.batch.shards`). The segmentation predi
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 import os
 import traceback
@@ -20,20 +21,24 @@ from threadpoolctl import threadpool_limits
 
 from sunkit import measure
 from sunkit.batch.shards import SHARD_SCHEMA, to_jsonable
-from sunkit.errors import MeasurementError, SunkitError, ValidationError
+from sunkit.errors import DataFileError, MeasurementError, SunkitError, ValidationError
 from sunkit.io import LabelInstance, rasterize_labels, read_capture, read_labels
 from sunkit.measure.config import MeasureConfig
 from sunkit.measure.results import ViewMeasurement
+from sunkit.seg.predict_config import PredictConfig
 
 __all__ = [
     "DEFAULT_MASKS",
     "DOCUMENTED_ERRORS",
     "MASK_SOURCES",
     "MeasureTask",
+    "PreparedCapture",
     "failed_record",
+    "finish_task",
     "masks_from_labels",
     "measure_capture",
     "measure_task",
+    "prepare_task",
 ]
 
 logger = logging.getLogger(__name__)
@@ -45,7 +50,7 @@ DEFAULT_MASKS = "model"
 DOCUMENTED_ERRORS = (SunkitError, OSError, ValueError)
 """Exceptions that mean bad input (the row fails with the exception's name), not a bug."""
 
-_PREDICTORS: dict[str, Any] = {}  # weights path -> predictor, one per process
+_PREDICTORS: dict[tuple, Any] = {}  # (weights, predictor settings, device) -> predictor, one per process
 
 
 def masks_from_labels(labels_path: str | os.PathLike[str], height: int, width: int) -> np.ndarray:
@@ -84,13 +89,15 @@ def _read_label_masks(
     return rasterize_labels(instances, height, width, num_classes=2), instances
 
 
-def _predictor(weights: str | None) -> Any:
-    """The segmentation predictor for ``weights``, loaded once per process."""
-    key = str(weights)
-    if key not in _PREDICTORS:
-        from sunkit.seg.predict import load_predictor  # torch: only when the model is asked for
+def _predictor(weights: str | None, predict: PredictConfig | None = None, device: str = "cpu") -> Any:
+    """The segmentation predictor for ``weights`` with these settings, loaded once per process."""
+    from sunkit.seg.predict import intra_op_threads, load_predictor  # torch: only when the model is asked for
 
-        _PREDICTORS[key] = load_predictor(weights)
+    with intra_op_threads(None) as threads:  # an ONNX Runtime session keeps the threads it was made with
+        key = (str(weights), None if predict is None else repr(predict), device, threads)
+    if key not in _PREDICTORS:
+
+        _PREDICTORS[key] = load_predictor(weights, predict, device=device)
     return _PREDICTORS[key]
 
 
@@ -106,6 +113,8 @@ def measure_capture(
     weights: str | os.PathLike[str] | None = None,
     config: MeasureConfig | None = None,
     polygons: bool = False,
+    predict: PredictConfig | None = None,
+    device: str = "cpu",
 ) -> ViewMeasurement:
     """Measure one capture from its files (one manifest row), raising on unusable input.
 
@@ -128,6 +137,10 @@ def measure_capture(
     polygons : bool, keyword-only
         With ``masks="labels"``, also pass the label polygons to ``measure_view`` (sub-pixel region
         outlines instead of the rasterised masks' pixel cracks).
+    predict : PredictConfig, keyword-only
+        Predictor settings for ``masks="model"`` (default: the deployed ones).
+    device : str, keyword-only
+        Torch device of the model for ``masks="model"``.
 
     Returns
     -------
@@ -144,6 +157,17 @@ def measure_capture(
     ValidationError
         ``masks`` is unknown, or ``masks="labels"`` without a label file.
     """
+    capture, mask_stack, outlines = _capture_masks(
+        color, depth, intrinsics, labels, plant_id=plant_id, view=view, masks=masks, weights=weights,
+        polygons=polygons, predict=predict, device=device)
+    # looked up on the package at call time, so a replaced sunkit.measure.measure_view is used
+    return measure.measure_view(capture, mask_stack, view=view, config=config, polygons=outlines)
+
+
+def _capture_masks(color, depth, intrinsics, labels, *, plant_id: str, view: str, masks: str, weights,
+                   polygons: bool, predict: PredictConfig | None, device: str):
+    """The capture, its ``(2, H, W)`` class masks and the label outlines (or None) of
+    :func:`measure_capture`: everything before the geometry."""
     capture = read_capture(color, depth, intrinsics, plant_id=plant_id, view=view)
     if not capture.depth.any():
         raise MeasurementError(f"{depth}: depth image is all zero (no measurement anywhere)")
@@ -158,7 +182,8 @@ def measure_capture(
         outlines = instances if polygons else None
     elif masks == "model":
         # (C, H, W) bool; measure_view makes its own bool copy, so no conversion here
-        mask_stack = np.asarray(_predictor(None if weights is None else str(weights)).predict(capture.color, view=view).masks)
+        predictor = _predictor(None if weights is None else str(weights), predict, device)
+        mask_stack = np.asarray(predictor.predict(capture.color, view=view).masks)
         if mask_stack.shape != (2, height, width):
             raise MeasurementError(
                 f"{color}: model masks have shape {mask_stack.shape}, expected (2, {height}, {width})"
@@ -166,8 +191,7 @@ def measure_capture(
         outlines = None
     else:
         raise ValidationError(f"masks must be one of {', '.join(MASK_SOURCES)}, got {masks!r}")
-    # looked up on the package at call time, so a replaced sunkit.measure.measure_view is used
-    return measure.measure_view(capture, mask_stack, view=view, config=config, polygons=outlines)
+    return capture, mask_stack, outlines
 
 
 @dataclasses.dataclass(frozen=True)
@@ -192,6 +216,10 @@ class MeasureTask:
         Pass the label polygons as sub-pixel outlines (``masks="labels"`` only).
     fingerprint : str
         The capture's fingerprint (SHA-256 hex, the name of its shard).
+    predict : PredictConfig or None
+        Predictor settings for ``masks="model"`` (None: the deployed ones).
+    device : str
+        Torch device of the model.
     """
 
     row: int
@@ -206,6 +234,8 @@ class MeasureTask:
     config: MeasureConfig
     polygons: bool
     fingerprint: str
+    predict: PredictConfig | None = None
+    device: str = "cpu"
 
 
 def failed_record(plant_id: str, view: str, error: str) -> dict[str, Any]:
@@ -247,37 +277,111 @@ def measure_task(task: MeasureTask) -> dict[str, Any]:
     -------
     dict
         Shard payload: ``schema``, ``fingerprint``, ``row``, ``plant_id``, ``view``, ``record`` (the
-        ``views.csv`` row: ``ViewMeasurement.to_dict()`` or :func:`failed_record`) and ``traceback``
-        (the traceback text of an unexpected error, else ``None``).
+        ``views.csv`` row: ``ViewMeasurement.to_dict()`` or :func:`failed_record`), ``traceback``
+        (the traceback text of an unexpected error, else ``None``) and ``geometry``
+        (``MeasuredGeometry.to_dict()`` of what the view fitted, mm, camera frame; ``None`` for a
+        failed view), which :func:`sunkit.batch.shards.gather_records` writes to
+        ``OUT/geometry/<row>.json``.
+    """
+    with threadpool_limits(limits=1, user_api="blas"):  # same numbers in every mode, no oversubscription
+        return finish_task(task, prepare_task(task))
+
+
+@dataclasses.dataclass(frozen=True)
+class PreparedCapture:
+    """A capture read and its masks made (:func:`prepare_task`), or why that failed.
+
+    Attributes
+    ----------
+    capture : Capture or None
+        The capture's images and intrinsics.
+    masks : (2, H, W) bool or None
+        Class masks (label polygons or the model).
+    outlines : list of LabelInstance or None
+        Label polygons passed as sub-pixel outlines.
+    error : str or None
+        The row's error (as in :func:`failed_record`) when reading or segmenting failed.
+    traceback : str or None
+        The traceback text of an unexpected error.
+    """
+
+    capture: Any = None
+    masks: Any = None
+    outlines: Any = None
+    error: str | None = None
+    traceback: str | None = None
+
+
+def _failure(task: MeasureTask, exc: Exception) -> tuple[str, str | None]:
+    """The row error and (for a bug) traceback text of an exception raised while measuring ``task``."""
+    if isinstance(exc, DOCUMENTED_ERRORS):
+        return f"{type(exc).__name__}: {exc}", None
+    tb = traceback.format_exc()
+    logger.debug("row %d (%s, %s): unexpected error\n%s", task.row, task.plant_id, task.view, tb)
+    return f"unexpected {type(exc).__name__}: {exc}", tb
+
+
+def prepare_task(task: MeasureTask) -> PreparedCapture:
+    """The first stage of :func:`measure_task`: read the capture and make its masks; never raises for a
+    bad capture. Its time goes mostly to image decoding and the model's forward, which release the
+    GIL, so several run in threads beside :func:`finish_task` (:func:`sunkit.batch.executors.run_pipelined`).
+
+    Parameters
+    ----------
+    task : MeasureTask
+
+    Returns
+    -------
+    PreparedCapture
+    """
+    try:
+        capture, masks, outlines = _capture_masks(
+            task.color, task.depth, task.intrinsics, task.labels or None, plant_id=task.plant_id,
+            view=task.view, masks=task.masks, weights=task.weights, polygons=task.polygons,
+            predict=task.predict, device=task.device)
+    except Exception as exc:  # noqa: BLE001 - a bad input or a bug fails its row only
+        error, tb = _failure(task, exc)
+        return PreparedCapture(error=error, traceback=tb)
+    return PreparedCapture(capture, masks, outlines)
+
+
+def finish_task(task: MeasureTask, prepared: PreparedCapture) -> dict[str, Any]:
+    """The second stage of :func:`measure_task`: the geometry of a prepared capture and the shard
+    payload (as :func:`measure_task` returns it); never raises for a bad capture.
+
+    Parameters
+    ----------
+    task : MeasureTask
+    prepared : PreparedCapture
+        :func:`prepare_task` of ``task``.
+
+    Returns
+    -------
+    dict
+        The shard payload (:func:`measure_task`).
     """
     measurement = None
-    tb = None
-    try:
-        with threadpool_limits(limits=1, user_api="blas"):  # same numbers in every mode, no oversubscription
-            measurement = measure_capture(
-                task.color,
-                task.depth,
-                task.intrinsics,
-                task.labels or None,
-                plant_id=task.plant_id,
-                view=task.view,
-                masks=task.masks,
-                weights=task.weights,
-                config=task.config,
-                polygons=task.polygons,
-            )
-    except DOCUMENTED_ERRORS as exc:
-        record = failed_record(task.plant_id, task.view, f"{type(exc).__name__}: {exc}")
-    except Exception as exc:  # noqa: BLE001 - a bug must fail its row only, named and logged
-        tb = traceback.format_exc()
-        logger.debug("row %d (%s, %s): unexpected error\n%s", task.row, task.plant_id, task.view, tb)
-        record = failed_record(task.plant_id, task.view, f"unexpected {type(exc).__name__}: {exc}")
+    tb = prepared.traceback
+    geometry = None
+    record = None
+    if prepared.error is not None:
+        record = failed_record(task.plant_id, task.view, prepared.error)
     else:
+        try:
+            # looked up on the package at call time, so a replaced sunkit.measure.measure_view is used
+            measurement = measure.measure_view(prepared.capture, prepared.masks, view=task.view,
+                                               config=task.config, polygons=prepared.outlines)
+        except Exception as exc:  # noqa: BLE001 - a bad input or a bug fails its row only
+            error, tb = _failure(task, exc)
+            record = failed_record(task.plant_id, task.view, error)
+    if measurement is not None:
         record = to_jsonable(measurement.to_dict())
         record["plant_id"] = task.plant_id
         record["view"] = task.view
         record.setdefault("status", "ok")
         record.setdefault("error", None)
+        if measurement.geometry is not None:
+            geometry = measurement.geometry.to_dict()
     return {
         "schema": SHARD_SCHEMA,
         "fingerprint": task.fingerprint,
@@ -286,4 +390,36 @@ def measure_task(task: MeasureTask) -> dict[str, Any]:
         "view": task.view,
         "record": record,
         "traceback": tb,
+        "geometry": geometry,
     }
+
+
+def read_view_geometry(path: str | os.PathLike[str]) -> ViewMeasurement:
+    """Read one capture's geometry file (``OUT/geometry/<row>.json``) back into its measurement.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        A file written by :func:`sunkit.batch.shards.write_geometry_files`.
+
+    Returns
+    -------
+    ViewMeasurement
+        The ``views.csv`` record with its ``geometry`` (:class:`sunkit.measure.geometry.MeasuredGeometry`:
+        outline points, fitted ellipse or band and planes, head axis, uncertainty budgets; mm,
+        camera frame).
+
+    Raises
+    ------
+    DataFileError
+        The file is missing or not JSON.
+    ValidationError
+        The file's content is not a geometry file.
+    """
+    try:
+        doc = json.loads(open(path, encoding="utf-8").read())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise DataFileError(f"{path}: cannot read a geometry file ({exc})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("record"), dict) or "geometry" not in doc:
+        raise ValidationError(f"{path}: expected a JSON object with 'record' and 'geometry'")
+    return ViewMeasurement.from_dict({**doc["record"], "geometry": doc["geometry"]})

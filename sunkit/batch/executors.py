@@ -16,12 +16,14 @@ again up to :data:`LOST_RETRIES` times.
 from __future__ import annotations
 
 import logging
+from collections import deque
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Protocol, TypeVar
 
 from sunkit.errors import ValidationError
 
-__all__ = ["LOST_RETRIES", "Task", "run_dask", "run_serial", "run_tasks"]
+__all__ = ["LOST_RETRIES", "Task", "run_dask", "run_pipelined", "run_serial", "run_tasks"]
 
 logger = logging.getLogger(__name__)
 
@@ -59,6 +61,58 @@ def run_serial(run_task: Callable[[TaskT], dict[str, Any]], tasks: Sequence[Task
     """
     for task in tasks:
         yield run_task(task)
+
+
+def run_pipelined(
+    prepare: Callable[[TaskT], Any],
+    finish: Callable[[TaskT, Any], dict[str, Any]],
+    tasks: Sequence[TaskT],
+    *,
+    threads: int = 2,
+    ahead: int = 4,
+) -> Iterator[dict[str, Any]]:
+    """Run the tasks as a two-stage pipeline in this process: ``prepare`` of the next tasks in a pool
+    of threads while ``finish`` of the current one runs in this thread.
+
+    The stages overlap on several cores because what ``prepare`` spends its time on releases the
+    GIL (image decoding, the model's forward under ONNX Runtime or torch). Each task's two stages
+    are the same calls as ``finish(task, prepare(task))`` one after the other, so the payloads are
+    the serial run's, yielded in task order; at most ``ahead`` prepared tasks wait (memory does not
+    grow with the number of tasks).
+
+    Parameters
+    ----------
+    prepare : callable
+        ``task -> prepared``; must not raise for a bad input (return the failure as data).
+    finish : callable
+        ``(task, prepared) -> shard payload``; must not raise for a bad input.
+    tasks : sequence
+        The tasks, in order.
+    threads : int, keyword-only
+        Threads of the ``prepare`` pool (>= 1).
+    ahead : int, keyword-only
+        Tasks prepared ahead of the one being finished (>= 1).
+
+    Yields
+    ------
+    dict
+        Each task's payload, in task order.
+    """
+    if threads < 1 or ahead < 1:
+        raise ValidationError(f"threads and ahead must be >= 1, got {threads} and {ahead}")
+    it = iter(tasks)
+    with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="sunkit-prepare") as pool:
+        pending: deque = deque()
+        for task in it:
+            pending.append((task, pool.submit(prepare, task)))
+            if len(pending) >= ahead:
+                break
+        while pending:
+            task, fut = pending.popleft()
+            nxt = next(it, None)
+            if nxt is not None:
+                pending.append((nxt, pool.submit(prepare, nxt)))
+            yield finish(task, fut.result())
 
 
 def run_dask(

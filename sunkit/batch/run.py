@@ -5,6 +5,7 @@ See :mod:`sunkit.batch` for the run's steps, resume, row failures and parallel r
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 from collections.abc import Mapping, Sequence
@@ -15,8 +16,17 @@ import numpy as np
 import pandas as pd
 
 import sunkit
-from sunkit.batch.capture import DEFAULT_MASKS, MASK_SOURCES, MeasureTask, failed_record, measure_task
-from sunkit.batch.executors import run_tasks
+from sunkit.batch.capture import (
+    DEFAULT_MASKS,
+    MASK_SOURCES,
+    MeasureTask,
+    failed_record,
+    finish_task,
+    measure_task,
+    prepare_task,
+)
+from sunkit.batch.executors import run_pipelined, run_tasks
+from sunkit.batch.observations import OUTPUT_FILES, write_tables
 from sunkit.batch.shards import (
     gather_records,
     hash_sources,
@@ -24,13 +34,13 @@ from sunkit.batch.shards import (
     prepare_out_dir,
     read_shards,
     record_results,
-    write_atomic,
 )
-from sunkit.batch.tables import FUSE_MODES, build_tables, format_table
+from sunkit.batch.tables import FUSE_MODES, build_tables
 from sunkit.errors import DataFileError, ManifestError, ValidationError
 from sunkit.io import read_samples
 from sunkit.measure.config import MeasureConfig
 from sunkit.provenance import collect, hash_files, now_utc, write_provenance
+from sunkit.seg.predict_config import PredictConfig
 from sunkit.seg.weights import DEFAULT_WEIGHTS  # a path only: sunkit.seg.weights loads torch when reading
 
 __all__ = ["code_fingerprint", "run_measure"]
@@ -38,7 +48,7 @@ __all__ = ["code_fingerprint", "run_measure"]
 logger = logging.getLogger(__name__)
 
 _PATH_COLUMNS = ("color", "depth", "intrinsics", "labels")
-_OUTPUTS = ("views.csv", "plants.csv")
+_OUTPUTS = OUTPUT_FILES  # views.csv, plants.csv, observations.csv
 _CODE_PARTS = ("io", "cloud", "measure", "seg", "batch")
 
 
@@ -53,6 +63,16 @@ def code_fingerprint() -> str:
         checkout, another version).
     """
     return hash_sources(Path(sunkit.__file__).resolve().parent, _CODE_PARTS)
+
+
+def default_threads() -> int:
+    """Threads of the in-process pipelined run: the cores this process may use, at most 2 (the
+    reading-and-segmenting stage; measuring runs in the calling thread beside them)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(2, cores))
 
 
 def _check_options(masks: str, fuse: str, workers: int) -> None:
@@ -70,6 +90,25 @@ def _model_weights(weights: str | os.PathLike[str] | None) -> str:
     if not Path(path).is_file():
         raise DataFileError(f"{path}: model weights not found")
     return path
+
+
+@contextlib.contextmanager
+def _pipeline_limits(threads: int, masks: str):
+    """For a pipelined run (``threads > 0``): one BLAS thread and, with the model, one torch intra-op
+    thread (what ONNX Runtime sessions loaded now take too) for the run, restored after; the same
+    numbers as a serial run's, and the stages' threads do not oversubscribe the cores."""
+    if not threads:
+        yield
+        return
+    from threadpoolctl import threadpool_limits
+
+    with contextlib.ExitStack() as stack:
+        if masks == "model":
+            from sunkit.seg.predict import intra_op_threads  # the model's side is loaded for this run anyway
+
+            stack.enter_context(intra_op_threads(1))
+        stack.enter_context(threadpool_limits(limits=1, user_api="blas"))
+        yield
 
 
 def _lost_record(task: MeasureTask, error: str) -> dict[str, Any]:
@@ -90,6 +129,9 @@ def run_measure(
     config: MeasureConfig | None = None,
     polygons: bool = False,
     command: Sequence[str] | str | None = None,
+    predict: PredictConfig | None = None,
+    device: str = "cpu",
+    threads: int | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Measure every capture of a manifest; write ``views.csv``, ``plants.csv`` and ``provenance.json``.
 
@@ -125,6 +167,17 @@ def run_measure(
         (default False: masks only, the setting ``benchmarks/accuracy_measure.py`` reports by default).
     command : sequence of str or str, keyword-only
         Command line to record in the provenance (default ``sys.argv``).
+    predict : PredictConfig, keyword-only
+        Predictor settings for ``masks="model"`` (default: the deployed ones, ONNX Runtime backend);
+        recorded in the provenance and in each capture's fingerprint.
+    device : str, keyword-only
+        Torch device of the model (``masks="model"``).
+    threads : int, keyword-only
+        The in-process run (``workers == 1``, no scheduler) is a pipeline
+        (:func:`sunkit.batch.executors.run_pipelined`): ``threads`` threads read and segment the next
+        captures while this thread measures, with the model's own intra-op threads set to 1. Default
+        :func:`default_threads` (the cores available, at most 2); 0 runs one capture after the other
+        in this thread. The tables are byte-identical either way.
 
     Returns
     -------
@@ -147,6 +200,9 @@ def run_measure(
         The model weights do not exist (``masks="model"``).
     """
     _check_options(masks, fuse, workers)
+    threads = default_threads() if threads is None else threads
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 0:
+        raise ValidationError(f"threads must be an integer >= 0, got {threads!r}")
     started_at = now_utc()
     samples_csv = Path(samples_csv)
     try:
@@ -167,6 +223,9 @@ def run_measure(
         "config": cfg.to_dict(),
         "polygons": bool(polygons) if masks == "labels" else False,
     }
+    if masks == "model":  # what the predictor does is part of each capture's result
+        common["predict"] = (predict or PredictConfig()).to_dict()
+        common["device"] = device
     provenance = {
         "input_hashes": {"manifest": hash_files([samples_csv]), "captures": hashes},
         "parameters": {
@@ -179,6 +238,9 @@ def run_measure(
             "polygons": common["polygons"],
             "code_sha256": common["code_sha256"],
             "measure_config": common["config"],
+            "predict_config": common.get("predict"),
+            "device": device if masks == "model" else None,
+            "threads": int(threads) if workers == 1 and not scheduler else None,
         },
         "weights": weights_path,
         "command": command,
@@ -190,7 +252,8 @@ def run_measure(
         return MeasureTask(
             row=int(row["row"]), plant_id=str(row["plant_id"]), view=str(row["view"]),
             **{c: str(row[c]) for c in _PATH_COLUMNS}, masks=masks, weights=weights_path, config=cfg,
-            polygons=bool(polygons), fingerprint=fingerprint,
+            polygons=bool(polygons), fingerprint=fingerprint, predict=predict if masks == "model" else None,
+            device=device,
         )
 
     existing = read_shards(out) if resume else {}
@@ -202,17 +265,19 @@ def run_measure(
     if resume:
         logger.info("resume: %d of %d captures already measured", reused, len(manifest))
 
-    results = run_tasks(
-        measure_task, tasks, workers=int(workers), scheduler=scheduler, failed_record=_lost_record, name="measure"
-    )
-    transient = record_results(
-        results, shard_dir, total=len(manifest), todo=len(tasks), progress=progress, desc="measure"
-    )
+    with _pipeline_limits(threads if tasks and workers == 1 and not scheduler else 0, masks):
+        if threads and tasks and workers == 1 and not scheduler:
+            results = run_pipelined(prepare_task, finish_task, tasks, threads=int(threads), ahead=2 * int(threads))
+        else:
+            results = run_tasks(measure_task, tasks, workers=int(workers), scheduler=scheduler,
+                                failed_record=_lost_record, name="measure")
+        transient = record_results(
+            results, shard_dir, total=len(manifest), todo=len(tasks), progress=progress, desc="measure"
+        )
 
     full = gather_records(out, manifest, records, fingerprints, transient, failed_record=failed_record)
     views, plants = build_tables(full, manifest, fuse=fuse)
-    write_atomic(out / "views.csv", format_table(views))
-    write_atomic(out / "plants.csv", format_table(plants))
+    write_tables(out, views, plants)  # views.csv, plants.csv, observations.csv
     provenance["extra"] = {
         "n_captures": len(views),
         "n_failed": int((views["status"] != "ok").sum()),

@@ -9,7 +9,10 @@ exists is not run again (:func:`plan_rows`). Nothing here knows what a row's res
 runner passes its record builders and task factory in.
 
 A shard payload is a JSON object with the keys ``schema`` (:data:`SHARD_SCHEMA`), ``fingerprint``,
-``row``, ``plant_id``, ``view``, ``record`` (the row's table record, a dict) and ``traceback``.
+``row``, ``plant_id``, ``view``, ``record`` (the row's table record, a dict) and ``traceback``; a
+measurement's payload also has ``geometry`` (what the view fitted, or ``None``), which
+:func:`gather_records` writes beside the tables as ``OUT/geometry/<row>.json``
+(:data:`GEOMETRY_DIR`; :func:`write_geometry_files`).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from tqdm import tqdm
 from tqdm.contrib.logging import logging_redirect_tqdm
 
 __all__ = [
+    "GEOMETRY_DIR",
     "SHARD_DIR",
     "SHARD_SCHEMA",
     "fsync_dir",
@@ -42,6 +46,7 @@ __all__ = [
     "row_fingerprint",
     "to_jsonable",
     "write_atomic",
+    "write_geometry_files",
     "write_shard",
 ]
 
@@ -51,6 +56,8 @@ SHARD_DIR = ".shards"
 """Folder of the shards inside a run's output folder."""
 SHARD_SCHEMA = 1
 """Version of the shard format (a shard of another version is ignored)."""
+GEOMETRY_DIR = "geometry"
+"""Folder, inside a run's output folder, of the per-capture geometry files (``<row>.json``)."""
 
 TaskT = TypeVar("TaskT")
 FailedRecord = Callable[[str, str, str], dict[str, Any]]
@@ -355,10 +362,11 @@ def gather_records(
     *,
     failed_record: FailedRecord,
 ) -> list[dict[str, Any]]:
-    """Every row's record in manifest order, read from the shards on disk.
+    """Every row's record in manifest order, read from the shards on disk; the rows' geometry files.
 
     Reading the shards back (rather than keeping the results in memory) gives fresh and resumed
-    runs the same bytes.
+    runs the same bytes. Payloads that carry ``geometry`` get their ``OUT/geometry/<row>.json``
+    (:func:`write_geometry_files`, the row numbered as in ``manifest["row"]``).
 
     Parameters
     ----------
@@ -380,6 +388,8 @@ def gather_records(
     """
     shards = read_shards(out)
     full = []
+    geometry: list[tuple[int, Mapping[str, Any]]] = []
+    rows = manifest["row"].tolist() if "row" in manifest.columns else list(range(1, len(manifest) + 1))
     for i, (record, fp) in enumerate(zip(records, fingerprints, strict=True)):
         if fp is not None:  # a valid row: its result is in a shard (or transient)
             payload = shards.get(fp) or transient.get(fp)
@@ -388,5 +398,46 @@ def gather_records(
                 record = failed_record(plant_id, view, "result lost: no shard written")
             else:
                 record = dict(payload["record"])
+                if payload.get("geometry") is not None:
+                    geometry.append((int(rows[i]), {"row": int(rows[i]), "fingerprint": fp, "record": record,
+                                                    "geometry": payload["geometry"]}))
         full.append(record)
+    write_geometry_files(out, geometry)
     return full
+
+
+def write_geometry_files(out: Path, items: Sequence[tuple[int, Mapping[str, Any]]]) -> None:
+    """Write one geometry file per measured row, ``out/geometry/<row>.json``, and drop stale ones.
+
+    Each file is a JSON object ``{"row", "fingerprint", "record", "geometry"}``: the manifest row
+    number (1-based, as ``views.csv`` orders its rows), the capture's fingerprint, its ``views.csv``
+    record and what it fitted (``MeasuredGeometry.to_dict()``, mm, camera frame);
+    ``ViewMeasurement.from_dict({**d["record"], "geometry": d["geometry"]})`` reads it back. A file
+    whose bytes would not change is not rewritten; files ``<digits>.json`` of rows without geometry
+    (failed rows, rows of an earlier run) are removed. Nothing happens when there is no geometry
+    and no ``geometry`` folder (a run of another kind).
+
+    Parameters
+    ----------
+    out : Path
+        The run's output folder.
+    items : sequence of (int, mapping)
+        ``(row, content)`` per row that has geometry.
+    """
+    gdir = Path(out) / GEOMETRY_DIR
+    if not items and not gdir.is_dir():
+        return
+    gdir.mkdir(parents=True, exist_ok=True)
+    keep = set()
+    for row, content in items:
+        path = gdir / f"{row}.json"
+        text = json.dumps(to_jsonable(content)) + "\n"
+        keep.add(path.name)
+        with contextlib.suppress(OSError):
+            if path.read_text(encoding="utf-8") == text:
+                continue
+        write_atomic(path, text)
+    for path in gdir.glob("*.json"):
+        if path.stem.isdigit() and path.name not in keep:
+            path.unlink(missing_ok=True)
+    fsync_dir(gdir)

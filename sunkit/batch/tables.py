@@ -9,8 +9,10 @@ from the manifest or failed, in which case the plant still gets the traits its r
 (a front view alone: ``diameter_mm`` = ``diameter_front_mm``, ``thickness_mm`` and
 ``diameter_side_mm`` blank; a side view alone: ``thickness_mm``, ``diameter_side_mm`` and
 ``diameter_mm``) and ``error`` says which view is missing and why; ``failed`` when no view could be
-measured (all traits blank). Both are written by :func:`format_table` (``%.10g`` floats), so the same
-records always give the same bytes. Lengths are in millimetres.
+measured (all traits blank). Both are written by :func:`format_table` (floats rounded to their
+meaning: 0.01 mm, 0.01 degree, 4 significant digits for ratios), so the same records always give the
+same bytes. Lengths are in millimetres. Both carry each trait's standard uncertainty
+(``diameter_u_mm``, ``thickness_u_mm``; :mod:`sunkit.measure.uncertainty`).
 """
 
 from __future__ import annotations
@@ -33,8 +35,10 @@ __all__ = [
     "PLANT_COLUMNS",
     "VIEW_COLUMNS",
     "build_tables",
+    "column_unit",
     "format_table",
     "plants_table",
+    "round_to_unit",
     "views_table",
 ]
 
@@ -49,29 +53,87 @@ PLANT_COLUMNS = ("plant_id", "diameter_mm", "thickness_mm", "diameter_front_mm",
 
 _FLOAT_FORMAT = "%.10g"
 _MANIFEST_INTERNAL = ("row", "plant_id", "view", "color", "depth", "intrinsics", "labels", "row_error")
+_UNIT_SUFFIXES = (("_mm", "mm"), ("_deg", "deg"), ("_pct", "%"))
+_DECIMALS = {"mm": 2, "deg": 2, "%": 2}  # 0.01 mm, 0.01 degree, 0.01 percent point
+_SIGNIFICANT = 4  # ratios and other dimensionless numbers
+_LONG_VALUE_COLUMNS = ("value", "uncertainty")
 
 
-def _format_cell(value: Any) -> str:
+def column_unit(name: str) -> str:
+    """The unit a column's name carries: ``mm``, ``deg`` or ``%`` by its suffix, else ``1`` (a ratio).
+
+    Parameters
+    ----------
+    name : str
+        Column name, e.g. ``diameter_u_mm``, ``tilt_camera_deg``, ``view_diff_pct``, ``fill_fraction``.
+
+    Returns
+    -------
+    str
+        ``mm``, ``deg``, ``%`` or ``1``.
+    """
+    for suffix, unit in _UNIT_SUFFIXES:
+        if name.endswith(suffix):
+            return unit
+    return "1"
+
+
+def round_to_unit(value: float, unit: str) -> float:
+    """A float rounded to what it means: lengths to 0.01 mm, angles to 0.01 degree, percentages to
+    0.01, anything else (ratios, fractions) to 4 significant digits.
+
+    Parameters
+    ----------
+    value : float
+        The number (NaN and infinities are returned unchanged).
+    unit : str
+        ``mm``, ``deg``, ``%`` or anything else (dimensionless).
+
+    Returns
+    -------
+    float
+        The rounded number (``-0.0`` becomes ``0.0``).
+
+    Examples
+    --------
+    >>> round_to_unit(182.374999, "mm"), round_to_unit(0.980606, "1"), round_to_unit(-0.001, "deg")
+    (182.37, 0.9806, 0.0)
+    """
+    v = float(value)
+    if not math.isfinite(v):
+        return v
+    if unit in _DECIMALS:
+        return round(v, _DECIMALS[unit]) + 0.0
+    return float(f"{v:.{_SIGNIFICANT}g}") + 0.0
+
+
+def _format_cell(value: Any, unit: str = "1") -> str:
     if value is None or value is pd.NA:
         return ""
     if isinstance(value, (bool, np.bool_)):
         return "true" if value else "false"
     if isinstance(value, (float, np.floating)):
-        return "" if math.isnan(value) else _FLOAT_FORMAT % (value + 0.0)  # + 0.0: no "-0"
+        return "" if math.isnan(value) else _FLOAT_FORMAT % round_to_unit(value, unit)
     if isinstance(value, (int, np.integer)):
         return str(int(value))
     if isinstance(value, (list, tuple)):
-        return ";".join(_format_cell(v) for v in value)
+        return ";".join(_format_cell(v, unit) for v in value)
     if isinstance(value, Mapping):
         return json.dumps(to_jsonable(value), sort_keys=True)
     return str(value)
 
 
 def format_table(df: pd.DataFrame) -> str:
-    """CSV text of a table with deterministic formatting (what ``views.csv``/``plants.csv`` hold).
+    """CSV text of a table with deterministic formatting (what ``views.csv``, ``plants.csv`` and
+    ``observations.csv`` hold).
 
-    Floats are written with ``%.10g`` and blank for NaN/None, integers as integers (also in a column
-    that has blanks), booleans as ``true``/``false``, lists joined with ``;``; ``\\n`` line endings.
+    Floats are rounded to their meaning (:func:`round_to_unit`) by the unit their column's name
+    carries (:func:`column_unit`: ``_mm`` to 0.01 mm, ``_deg`` to 0.01 degree, ``_pct`` to 0.01,
+    other floats to 4 significant digits); in a long table (one with a ``unit`` column) the
+    ``value`` and ``uncertainty`` cells by their row's unit. They are then written with ``%.10g``
+    (no trailing zeros), blank for NaN/None; integers as integers (also in a column that has
+    blanks), booleans as ``true``/``false``, lists joined with ``;``; text unchanged (the manifest's
+    own columns are text, so they pass through as read); ``\\n`` line endings.
 
     Parameters
     ----------
@@ -84,8 +146,15 @@ def format_table(df: pd.DataFrame) -> str:
         CSV text with a header line, no index.
     """
     text = df.copy()
+    row_units = [str(u) for u in df["unit"].tolist()] if "unit" in df.columns else None
     for column in text.columns:
-        text[column] = [_format_cell(v) for v in df[column].tolist()]
+        name = str(column)
+        if row_units is not None and name in _LONG_VALUE_COLUMNS:
+            cells = [_format_cell(v, u) for v, u in zip(df[column].tolist(), row_units, strict=True)]
+        else:
+            unit = column_unit(name)
+            cells = [_format_cell(v, unit) for v in df[column].tolist()]
+        text[column] = cells
     return text.to_csv(index=False, lineterminator="\n")
 
 

@@ -45,7 +45,8 @@ def _fail(message: str, code: int = 2) -> None:
 
 
 def guarded(fn):
-    """Turn sunkit errors into one stderr line and exit status 2."""
+    """Turn sunkit errors into one stderr line and exit status 2; so too a file system error (a full
+    disk, an unwritable folder), as one line naming the path."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -53,6 +54,10 @@ def guarded(fn):
             return fn(*args, **kwargs)
         except SunkitError as e:
             _fail(str(e))
+        except OSError as e:
+            where = e.filename if e.filename is not None else "a file"
+            _fail(f"{where}: {e.strerror or e} (what was written before stays valid; free space or fix the "
+                  "folder, then run the same command again, with --resume where it has one)")
         except KeyboardInterrupt:
             _fail("interrupted", code=130)
 
@@ -62,6 +67,18 @@ def guarded(fn):
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars.")]
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        from sunkit import __version__
+
+        typer.echo(f"sunkit {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _main(verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Debug logging.")] = False) -> None:
+def _main(
+    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Debug logging.")] = False,
+    version: Annotated[bool, typer.Option("--version", callback=_print_version, is_eager=True,
+                                          help="Print the version and exit.")] = False,
+) -> None:
     logging.basicConfig(level=logging.DEBUG if verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")

@@ -9,6 +9,17 @@ import typer
 
 from sunkit.batch import DEFAULT_MASKS
 from sunkit.cli.app import Fuse, MaskSource, Quiet, app, guarded
+from sunkit.cli.seg_options import (
+    Backend,
+    Conf,
+    Device,
+    EdgeWeights,
+    FlipTta,
+    MaskThreshold,
+    Refiner,
+    Zoom,
+    predict_config,
+)
 
 
 @app.command()
@@ -17,11 +28,27 @@ def measure(
     samples_csv: Annotated[Path, typer.Argument(help="samples.csv manifest.")],
     out: Annotated[Path, typer.Option("--out", help="Output folder (views.csv, plants.csv).")],
     masks: Annotated[MaskSource, typer.Option("--masks", help="Label polygons (oracle) or the model.")] = MaskSource(DEFAULT_MASKS),
-    weights: Annotated[Path | None, typer.Option("--weights", help="Model weights (default: shipped).")] = None,
+    weights: Annotated[Path | None, typer.Option("--weights", help="Model weights. Default: the shipped ones.")] = None,
     fuse: Annotated[Fuse, typer.Option(
         "--fuse", help="front (front-view diameter, side as fallback; most accurate), mean (the paper's "
         "phenotyping rule) or max (harvester safety margin).")] = Fuse.front,
-    workers: Annotated[int, typer.Option("--workers", min=1, help="Parallel worker processes.")] = 1,
+    config: Annotated[Path | None, typer.Option(
+        "--config", help="Measurement settings: a YAML or JSON file of MeasureConfig fields (the ones not "
+        "given keep their defaults). Default: the defaults.")] = None,
+    conf: Conf = None,
+    zoom: Zoom = None,
+    flip_tta: FlipTta = None,
+    mask_threshold: MaskThreshold = None,
+    refiner: Refiner = None,
+    edge_weights: EdgeWeights = None,
+    backend: Backend = None,
+    device: Device = "cpu",
+    workers: Annotated[int, typer.Option("--workers", min=1, help="Parallel worker processes (Dask). Default: 1, "
+                                         "one process running the pipelined chain.")] = 1,
+    threads: Annotated[int | None, typer.Option(
+        "--threads", min=0, help="With --workers 1: threads that read and segment the next captures while "
+        "the current one is measured; 0: one capture after the other. Default: the cores available, at "
+        "most 2.")] = None,
     scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address.")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Skip captures already measured in OUT.")] = False,
     quiet: Quiet = False,
@@ -29,15 +56,39 @@ def measure(
     """Measure disc diameter and rim thickness per capture and per plant."""
     from sunkit.batch import run_measure
 
+    seg = {"conf": conf, "zoom": zoom, "flip_tta": flip_tta, "mask_threshold": mask_threshold,
+           "refiner": refiner, "edge_weights": edge_weights, "backend": backend}
+    given = [f"--{k.replace('_', '-')}" for k, v in seg.items() if v is not None]
+    if masks.value != "model" and (given or weights is not None):
+        raise typer.BadParameter(f"{', '.join(given or ['--weights'])}: segmentation options need --masks model")
     views, plants = run_measure(
         samples_csv, out, masks=masks.value, weights=weights, fuse=fuse.value, workers=workers,
         scheduler=scheduler, resume=resume, progress=not quiet,
+        config=_measure_config(config),
+        predict=predict_config(**seg) if masks.value == "model" else None, device=device, threads=threads,
     )
     failed = int((views["status"] != "ok").sum()) if len(views) else 0
     typer.echo(f"measured {len(views)} captures ({failed} failed), {len(plants)} plants -> {out}")
     if failed == len(views):  # nothing succeeded: the tables are written, the exit status says so
         typer.echo(f"sunkit: error: no capture of {samples_csv} could be measured (see {out}/views.csv)", err=True)
         raise typer.Exit(1)
+
+
+def _measure_config(path: Path | None):
+    """The MeasureConfig of ``--config`` (None: the defaults), with one-line errors naming the file."""
+    if path is None:
+        return None
+    import yaml
+
+    from sunkit.errors import DataFileError
+    from sunkit.measure.config import load_config
+
+    if not path.is_file():
+        raise DataFileError(f"{path}: measurement config file not found")
+    try:
+        return load_config(path)
+    except yaml.YAMLError as exc:
+        raise DataFileError(f"{path}: not a YAML or JSON file ({str(exc).splitlines()[0]})") from None
 
 
 @app.command()
@@ -48,10 +99,9 @@ def evaluate(
     out: Annotated[Path, typer.Option("--out", help="Output folder (metrics.csv, report.html).")],
 ) -> None:
     """Agreement of measured and reference values: overall and per size interval."""
-    from sunkit.evaluation import evaluate_run
+    from sunkit.evaluation import evaluate_run, format_summary
 
     metrics = evaluate_run(plants_csv, measurements_csv, out)
-    overall = metrics[metrics["interval"] == "overall"]
-    for r in overall.itertuples():
-        typer.echo(f"{r.trait:9s} n={r.n:3d}  R2={r.r2:.4f}  MAE={r.mae:.2f} mm  RMSE={r.rmse:.2f} mm  MAPE={r.mape:.2f} %")
+    for line in format_summary(metrics):
+        typer.echo(line)
     typer.echo(f"wrote {Path(out) / 'metrics.csv'} and {Path(out) / 'report.html'}")

@@ -10,7 +10,17 @@ import pandas as pd
 import typer
 
 from sunkit.cli.app import Quiet, app, guarded
-from sunkit.seg.predict_config import PredictConfig
+from sunkit.cli.seg_options import (
+    Backend,
+    Conf,
+    Device,
+    EdgeWeights,
+    FlipTta,
+    MaskThreshold,
+    Refiner,
+    Zoom,
+    predict_config,
+)
 
 
 @app.command()
@@ -18,37 +28,15 @@ from sunkit.seg.predict_config import PredictConfig
 def segment(
     samples_csv: Annotated[Path, typer.Argument(help="samples.csv manifest.")],
     out: Annotated[Path, typer.Option("--out", help="Output folder for YOLO-seg predictions.")],
-    weights: Annotated[Path | None, typer.Option("--weights", help="Model weights (default: shipped).")] = None,
-    conf: Annotated[
-        float | None,
-        typer.Option("--conf", min=0.0, max=1.0, help="Confidence threshold (default: PredictConfig.conf)."),
-    ] = None,
-    zoom: Annotated[
-        bool | None,
-        typer.Option("--zoom/--no-zoom", help="Two-pass prediction: whole image, then a crop around the head "
-                     "(default: as the weights were trained)."),
-    ] = None,
-    flip_tta: Annotated[
-        bool | None,
-        typer.Option("--flip-tta/--no-flip-tta", help="Also segment the mirrored image and fuse the two "
-                     "(default: sunkit.seg.predict.PredictConfig.flip_tta)."),
-    ] = None,
-    mask_threshold: Annotated[
-        list[float] | None,
-        typer.Option("--mask-threshold", help="Mask probability threshold; once for all classes, or twice "
-                     "(disc_surface, disc_edge). Default: sunkit.seg.predict.PredictConfig.mask_threshold."),
-    ] = None,
-    refiner: Annotated[
-        str | None,
-        typer.Option("--refiner", help="Second-stage disc-edge refiner: a file from `sunkit refine train`, "
-                     "'none', or 'auto' (default: the shipped one, when it was trained on these weights)."),
-    ] = None,
-    edge_weights: Annotated[
-        str | None,
-        typer.Option("--edge-weights", help="Single-task disc-edge model for the zoom crop of side views: a file "
-                     "from `sunkit train` with classes [1], 'none', or 'auto' (default: the shipped one when "
-                     "it exists)."),
-    ] = None,
+    weights: Annotated[Path | None, typer.Option("--weights", help="Model weights. Default: the shipped ones.")] = None,
+    conf: Conf = None,
+    zoom: Zoom = None,
+    flip_tta: FlipTta = None,
+    mask_threshold: MaskThreshold = None,
+    refiner: Refiner = None,
+    edge_weights: EdgeWeights = None,
+    backend: Backend = None,
+    device: Device = "cpu",
     resume: Annotated[bool, typer.Option("--resume", help="Skip captures already segmented in OUT (same inputs, "
                                          "weights and settings).")] = False,
     quiet: Quiet = False,
@@ -56,15 +44,10 @@ def segment(
     """Segment disc surface and disc edge with the MBLA-YOLO model."""
     from sunkit.batch.segment import segment_samples
 
-    options = {"conf": conf, "zoom": zoom, "flip_tta": flip_tta,
-               "mask_threshold": tuple(mask_threshold) if mask_threshold else None, "refiner": refiner,
-               "edge_weights": edge_weights}
-    config = PredictConfig(**{k: v for k, v in options.items() if v is not None})
-    if refiner is not None and refiner.lower() == "none":
-        config = config.replace(refiner=None)
-    if edge_weights is not None and edge_weights.lower() == "none":
-        config = config.replace(edge_weights=None)
-    path = segment_samples(samples_csv, out, config=config, weights=weights, resume=resume, progress=not quiet)
+    config = predict_config(conf=conf, zoom=zoom, flip_tta=flip_tta, mask_threshold=mask_threshold,
+                            refiner=refiner, edge_weights=edge_weights, backend=backend)
+    path = segment_samples(samples_csv, out, config=config, weights=weights, device=device, resume=resume,
+                           progress=not quiet)
     typer.echo(f"wrote {path}")
     errors = pd.read_csv(path, usecols=["segment_error"], keep_default_na=False)["segment_error"]
     if (errors != "").all():  # nothing succeeded

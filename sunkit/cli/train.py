@@ -125,9 +125,10 @@ def train(
 def ablation(
     samples_csv: Annotated[Path, typer.Argument(help="Training samples.csv (train rows; val rows select checkpoints).")],
     out: Annotated[Path, typer.Option("--out", help="Output folder: ablation.csv and one run folder per training.")],
-    epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Default: AblationRecipe's.")] = None,
-    imgsz: Annotated[int | None, typer.Option("--imgsz", min=32)] = None,
-    batch: Annotated[int | None, typer.Option("--batch", min=1)] = None,
+    epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Default: 1 (a smoke recipe; a real run "
+                                                "sets --epochs and --imgsz).")] = None,
+    imgsz: Annotated[int | None, typer.Option("--imgsz", min=32, help="Default: 64.")] = None,
+    batch: Annotated[int | None, typer.Option("--batch", min=1, help="Default: 4.")] = None,
     seed: Annotated[int | None, typer.Option("--seed")] = None,
     device: Annotated[str | None, typer.Option("--device")] = None,
     workers: Annotated[int | None, typer.Option("--workers", min=0)] = None,

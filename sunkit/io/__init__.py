@@ -1,10 +1,14 @@
 """The data contract (``data_manifests/CONTRACT.md``): captures, intrinsics, labels and manifests.
 
+Imports from other tools: COCO annotations (:mod:`sunkit.io.coco`) and RealSense recordings
+(:mod:`sunkit.io.realsense`, which needs pyrealsense2).
+
 Shapes and units: colour (H, W, 3) uint8 RGB; depth (H, W) uint16 sensor units (metres = value x
 ``depth_scale``); masks (C, H, W) bool; polygons (K, 2) float64 normalised to [0, 1].
 """
 
 from sunkit.io.capture import Capture, read_capture, read_color, read_depth, write_capture
+from sunkit.io.coco import CocoImport, import_coco, labels_to_coco, read_coco
 from sunkit.io.intrinsics import Intrinsics, read_intrinsics, write_intrinsics
 from sunkit.io.labels import (
     CLASS_NAMES,
@@ -27,23 +31,30 @@ from sunkit.io.manifest import (
     read_samples,
     write_samples,
 )
+from sunkit.io.realsense import RealsenseImport, import_realsense
 
 __all__ = [
     "CLASS_NAMES",
     "Capture",
+    "CocoImport",
     "Intrinsics",
     "LabelInstance",
     "PATH_COLUMNS",
     "REQUIRED_SAMPLE_COLUMNS",
+    "RealsenseImport",
     "SPLITS",
     "TRAITS",
     "VIEWS",
     "format_labels",
+    "import_coco",
+    "import_realsense",
+    "labels_to_coco",
     "merge_fragments",
     "polygons_from_mask",
     "rasterize_labels",
     "rasterize_polygons",
     "read_capture",
+    "read_coco",
     "read_color",
     "read_depth",
     "read_intrinsics",

@@ -42,7 +42,8 @@ def _read_csv(path: Path, what: str) -> pd.DataFrame:
 
 def _row_problems(df: pd.DataFrame) -> list[str]:
     problems = [""] * len(df)
-    seen: dict[tuple[str, str], int] = {}
+    seen: dict[tuple[str, ...], int] = {}
+    frames = df["frame"].tolist() if "frame" in df.columns else [""] * len(df)
     for i, r in enumerate(df.itertuples(index=False)):
         row = i + 1
         msg = ""
@@ -55,10 +56,13 @@ def _row_problems(df: pd.DataFrame) -> list[str]:
             msg = f"required path column(s) blank: {', '.join(blank)}"
         elif "split" in df.columns and r.split and r.split not in SPLITS:
             msg = f"split must be one of {', '.join(SPLITS)} or blank, got {r.split!r}"
+        elif frames[i] and not frames[i].isdigit():
+            msg = f"frame must be a non-negative integer or blank, got {frames[i]!r}"
         else:
-            key = (r.plant_id, r.view)
+            key = (r.plant_id, r.view, frames[i])
             if key in seen:
-                msg = f"duplicate (plant_id, view) = ({r.plant_id}, {r.view}); first at row {seen[key]}"
+                what = "(plant_id, view)" if not frames[i] else "(plant_id, view, frame)"
+                msg = f"duplicate {what} = ({', '.join(k for k in key if k)}); first at row {seen[key]}"
             else:
                 seen[key] = row
         problems[i] = msg
@@ -83,6 +87,9 @@ def read_samples(csv_path: str | Path, *, strict: bool = True) -> pd.DataFrame:
         Columns ``row`` (1-based data row in the CSV), ``plant_id``, ``view``, ``color``, ``depth``,
         ``intrinsics``, ``labels`` ('' when blank), ``split`` ('' when blank), then any extra columns
         unchanged, plus ``row_error`` when ``strict`` is False. Paths are absolute strings.
+        A row is one capture: ``(plant_id, view)`` is unique, or ``(plant_id, view, frame)`` when
+        the optional ``frame`` column (a non-negative integer, or blank) holds several frames of one
+        plant and view (repeats, measured separately and combined per view).
 
     Raises
     ------

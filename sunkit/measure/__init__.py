@@ -3,13 +3,16 @@
 Entry points: :func:`measure_view` (one capture -> :class:`ViewMeasurement`) and
 :func:`fuse_plant` (a plant's views -> :class:`PlantMeasurement`); the building blocks
 (:func:`measure_diameter`, :func:`measure_thickness`, :func:`disc_tilt`) work on point arrays.
-All lengths are millimetres.
+Every diameter and thickness carries a standard uncertainty (``diameter_u_mm``, ``thickness_u_mm``;
+the budget is :mod:`sunkit.measure.uncertainty`), and every view what it fitted, in the camera
+frame (:class:`MeasuredGeometry`). All lengths are millimetres.
 """
 
 from sunkit.measure.config import MeasureConfig, load_config, save_config
 from sunkit.measure.diameter import fit_circle, fit_ellipse, hull_diameter, measure_diameter
 from sunkit.measure.fragments import drop_stray_fragments
 from sunkit.measure.fuse import fuse_plant
+from sunkit.measure.geometry import BandSurface, Circle3D, Ellipse3D, MeasuredGeometry, Plane3D
 from sunkit.measure.outline import region_boundary_px
 from sunkit.measure.plain import measure_view_plain, plain_open3d_chain
 from sunkit.measure.results import DiameterResult, PlantMeasurement, ThicknessResult, ViewMeasurement
@@ -37,4 +40,9 @@ __all__ = [
     "measure_view",
     "region_boundary_px",
     "drop_stray_fragments",
+    "MeasuredGeometry",
+    "Ellipse3D",
+    "Circle3D",
+    "Plane3D",
+    "BandSurface",
 ]

@@ -10,6 +10,8 @@ from sunkit.errors import ValidationError
 
 __all__ = ["MeasureConfig", "load_config", "save_config"]
 
+_BUDGET_FIELDS = ("u_edge_disc_px", "u_edge_band_px", "u_depth_corr_px", "u_plane_corr_points", "u_axis_band",
+                  "u_side_width")
 _CHOICES = {
     "boundary": ("contour", "points"),
     "surface": ("quadric", "plane"),
@@ -135,6 +137,22 @@ class MeasureConfig:
         silhouette width (a short band fitted too flat) is refitted with the silhouette radius; the
         refit is kept (``band_radius_from_silhouette``) when its outline curves are the more planar
         of the two (petals hiding the flanks narrow the silhouette too).
+    u_edge_disc_px : float
+        Uncertainty budget (:mod:`sunkit.measure.uncertainty`): standard uncertainty of the disc
+        outline's position at each end of a front view's diameter, pixels (boundary localisation;
+        times the pixel footprint z / fx, mm).
+    u_edge_band_px : float
+        Budget: standard uncertainty of each of the band's boundary curves (and of the side
+        silhouette's edges), pixels.
+    u_depth_corr_px : float
+        Budget: pixels over which depth noise is correlated (N interior points average it down by
+        √(u_depth_corr_px / N)); 25, a 5 x 5 stereo matching window.
+    u_plane_corr_points : float
+        Budget: band outline points over which the residuals about a boundary plane are correlated.
+    u_axis_band : float
+        Budget: relative uncertainty of a thickness whose head axis came from the band alone.
+    u_side_width : float
+        Budget: relative uncertainty of a side view's diameter (it sees one width of the head).
     """
 
     boundary: str = "contour"
@@ -172,6 +190,12 @@ class MeasureConfig:
     max_hidden_outline: float = 0.1
     band_radius_consistency: tuple[float, float] = (0.6, 1.6)
     band_radius_refit_ratio: float = 1.2
+    u_edge_disc_px: float = 0.1
+    u_edge_band_px: float = 0.6
+    u_depth_corr_px: float = 25.0
+    u_plane_corr_points: float = 50.0
+    u_axis_band: float = 0.1
+    u_side_width: float = 0.04
 
     def __post_init__(self) -> None:
         for name, allowed in _CHOICES.items():
@@ -196,6 +220,9 @@ class MeasureConfig:
             raise ValidationError(
                 f"MeasureConfig.max_hidden_outline: expected a fraction in (0, 1], got {self.max_hidden_outline}"
             )
+        for name in _BUDGET_FIELDS:
+            if not getattr(self, name) >= 0:
+                raise ValidationError(f"MeasureConfig.{name}: expected >= 0, got {getattr(self, name)}")
         if self.sector_deg <= 0 or self.erode_px < 0 or self.min_points < 3:
             raise ValidationError("MeasureConfig: sector_deg must be > 0, erode_px >= 0, min_points >= 3")
 

@@ -15,9 +15,13 @@ from scipy.spatial import ConvexHull, QhullError
 from sunkit.cloud.height_surface import frame_from_normal
 from sunkit.cloud.robust import robust_scale
 from sunkit.errors import MeasurementError
+from sunkit.measure.geometry import Circle3D, Ellipse3D
 from sunkit.measure.results import DiameterResult
 
-__all__ = ["measure_diameter", "fit_circle", "fit_ellipse", "hull_diameter", "outer_envelope", "plane_coordinates"]
+__all__ = [
+    "measure_diameter", "fit_circle", "fit_ellipse", "hull_diameter", "outer_envelope", "plane_coordinates",
+    "plane_frame",
+]
 
 
 def plane_coordinates(points: np.ndarray, normal: np.ndarray | None = None) -> np.ndarray:
@@ -30,17 +34,39 @@ def plane_coordinates(points: np.ndarray, normal: np.ndarray | None = None) -> n
     normal : (3,) float or None
         Plane normal; None = the least-variance PCA axis of the points.
     """
+    c, e1, e2, _ = plane_frame(points, normal)
+    q = np.asarray(points, dtype=np.float64) - c
+    return np.column_stack([q @ e1, q @ e2])
+
+
+def plane_frame(points: np.ndarray, normal: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+    """The frame of :func:`plane_coordinates`: the points' centroid and a right-handed ``(e1, e2, n)``.
+
+    Parameters
+    ----------
+    points : (N, 3) float
+        Millimetres, camera frame.
+    normal : (3,) float or None
+        Plane normal; None = the least-variance PCA axis of the points.
+
+    Returns
+    -------
+    centre : (3,) float64
+        Centroid of the points, mm (the origin of the plane coordinates).
+    e1, e2, n : (3,) float64
+        Unit vectors: the plane coordinates' axes and the unit normal.
+    """
     p = np.asarray(points, dtype=np.float64)
     c = p.mean(0)
-    q = p - c
     if normal is None:
+        q = p - c
         _, vecs = np.linalg.eigh(q.T @ q)
         n = vecs[:, 0]
     else:
         n = np.asarray(normal, dtype=np.float64)
         n = n / np.linalg.norm(n)
     e1, e2 = frame_from_normal(n)
-    return np.column_stack([q @ e1, q @ e2])
+    return c, e1, e2, n
 
 
 def hull_diameter(xy: np.ndarray) -> float:
@@ -245,6 +271,9 @@ def measure_diameter(
     Returns
     -------
     DiameterResult
+        The estimates (mm), the fit's RMS radial residual on the outer outline, and the fitted
+        ellipse and circle in the camera frame (``ellipse``, ``circle``, ``on_ellipse`` per input
+        point that is finite).
 
     Raises
     ------
@@ -255,19 +284,28 @@ def measure_diameter(
     p = p[np.all(np.isfinite(p), axis=1)]
     if len(p) < 8:
         raise MeasurementError(f"diameter needs at least 8 boundary points, got {len(p)}")
-    xy = plane_coordinates(p, normal)
+    centre, e1, e2, n = plane_frame(p, normal)
+    q = p - centre
+    xy = np.column_stack([q @ e1, q @ e2])  # plane_coordinates(p, normal)
     hull = hull_diameter(xy)
     (cx, cy, a, b, phi), w = fit_ellipse(xy, inner_k=inner_k, envelope_tol=envelope_tol_mm)
-    _, _, rc = fit_circle(xy, w if w.sum() >= 3 else None)
+    ccx, ccy, rc = fit_circle(xy, w if w.sum() >= 3 else None)
+    on = w > 0
+    resid = _ellipse_resid(np.array([cx, cy, a, b, phi]), xy[on])
+    fit_scale = float(np.sqrt(np.mean(resid**2))) if len(resid) else float("nan")
     major = 2 * a
+    guarded = False
     if envelope_tol_mm and not (hull - 2 * envelope_tol_mm <= major <= 1.2 * hull):
         # an ellipse well inside the outline's hull (drawn in by dents) or far beyond it (an unstable
         # fit to a short arc) is not trusted: the hull, less the half pixel its extreme boundary
         # points gain on each side, takes its place
         major = hull - envelope_tol_mm
+        guarded = True
     choice = {"ellipse": major, "hull": hull, "circle": 2 * rc}
     if method not in choice:
         raise MeasurementError(f"measure_diameter: method must be one of {sorted(choice)}, got {method!r}")
+    ellipse = Ellipse3D(centre + cx * e1 + cy * e2, n, np.cos(phi) * e1 + np.sin(phi) * e2, 2 * a, 2 * b)
+    circle = Circle3D(centre + ccx * e1 + ccy * e2, n, 2 * rc)
     return DiameterResult(
         diameter_mm=float(choice[method]),
         hull_diameter_mm=hull,
@@ -278,4 +316,10 @@ def measure_diameter(
         outer_fraction=float(w.mean()),
         n_boundary=len(p),
         method=method,
+        fit_rms_mm=fit_scale,
+        n_fit=int(on.sum()),
+        hull_guard=guarded,
+        ellipse=ellipse,
+        circle=circle,
+        on_ellipse=on,
     )

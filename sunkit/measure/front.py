@@ -6,6 +6,7 @@
     -> robust quadric disc surface (IRLS, Tukey) -> fill + PCA pose of the completed disc
     -> sub-pixel mask boundary (pixel cracks, or label polygons) intersected with the surface
     -> ellipse fitted to the outer envelope (petal dents ignored); hull and circle beside it
+    -> the diameter's uncertainty budget (sunkit.measure.uncertainty) and the fitted geometry
 
 All lengths are millimetres in the camera frame (x right, y down, z forward).
 """
@@ -20,8 +21,10 @@ from sunkit.cloud.pose import standardize_pose
 from sunkit.cloud.project import pixel_rays
 from sunkit.errors import MeasurementError
 from sunkit.measure.diameter import measure_diameter
+from sunkit.measure.geometry import MeasuredGeometry
 from sunkit.measure.outline import outline_occlusion
 from sunkit.measure.tilt import disc_tilt
+from sunkit.measure.uncertainty import front_diameter_budget
 from sunkit.measure.window import SURFACE, ViewWindow
 
 __all__ = ["measure_front"]
@@ -38,9 +41,11 @@ def measure_front(run: ViewWindow) -> dict:
     Returns
     -------
     dict
-        ``diameter_mm``, ``hull_diameter_mm``, ``circle_diameter_mm``, ``ellipse_major_mm``,
-        ``ellipse_minor_mm`` (mm), ``tilt_camera_deg``, ``tilt_horizontal_deg`` (degrees) and
-        ``axis_source="disc"``: fields of :class:`sunkit.measure.ViewMeasurement`.
+        ``diameter_mm``, ``diameter_u_mm`` (its standard uncertainty), ``hull_diameter_mm``,
+        ``circle_diameter_mm``, ``ellipse_major_mm``, ``ellipse_minor_mm`` (mm), ``tilt_camera_deg``,
+        ``tilt_horizontal_deg`` (degrees), ``axis_source="disc"`` and ``geometry`` (the fitted
+        outline, ellipse, circle and axis, :class:`sunkit.measure.geometry.MeasuredGeometry`):
+        fields of :class:`sunkit.measure.ViewMeasurement`.
 
     Raises
     ------
@@ -58,24 +63,39 @@ def measure_front(run: ViewWindow) -> dict:
     cloud, _ = fill(S, run.intr, surf, depth_mm=run.depth, inliers=inl)
     pose = standardize_pose(cloud)
     normal = pose.normal
+    hidden = unknown = float("nan")
     if cfg.boundary == "contour":
         uv = run.boundary(S, SURFACE)
         bnd, hit = surf.intersect_rays(pixel_rays(uv, run.intr))
         bnd = bnd[hit]
-        hidden, _ = outline_occlusion(run.depth, S, uv[hit], bnd[:, 2], margin_mm=cfg.occluder_margin_mm)
+        hidden, unknown = outline_occlusion(run.depth, S, uv[hit], bnd[:, 2], margin_mm=cfg.occluder_margin_mm)
         if hidden >= cfg.max_hidden_outline:
             run.flag("outline_occluded")
     else:  # plain: the outermost measured points
         bnd = run.outer_ring_points(inl)
-    px_mm = float(np.median(pts[:, 2])) / run.intr.fx  # one pixel at the disc's distance
+    z_mm = float(np.median(pts[:, 2]))
+    px_mm = z_mm / run.intr.fx  # one pixel at the disc's distance
     res = measure_diameter(
         bnd, normal=normal, method=cfg.diameter_method, inner_k=cfg.ellipse_inner_k,
         envelope_tol_mm=cfg.envelope_tol_px * px_mm,
     )
     cam, hor = disc_tilt(surf.mean_normal())
     run.check_plausible(res.diameter_mm, float("nan"))
+    finite = np.all(np.isfinite(bnd), axis=1)
+    on = np.zeros(len(bnd), dtype=bool)
+    on[finite] = res.on_ellipse
+    budget = front_diameter_budget(
+        diameter_mm=res.diameter_mm, depth_mm=z_mm, fx_px=run.intr.fx, depth_noise_mm=surf.scale_mm,
+        tilt_deg=cam, n_points=len(pts), fit_rms_mm=res.fit_rms_mm, n_fit=res.n_fit, config=cfg,
+    )
+    geometry = MeasuredGeometry(
+        view="front", outline_mm=bnd[finite], on_model=on[finite], head_axis=normal, ellipse=res.ellipse,
+        circle=res.circle, outline_hidden_fraction=hidden, outline_unknown_fraction=unknown,
+        budgets={"diameter": budget},
+    )
     return dict(
         diameter_mm=res.diameter_mm,
+        diameter_u_mm=budget["u_mm"],
         hull_diameter_mm=res.hull_diameter_mm,
         circle_diameter_mm=res.circle_diameter_mm,
         ellipse_major_mm=res.ellipse_major_mm,
@@ -83,4 +103,5 @@ def measure_front(run: ViewWindow) -> dict:
         tilt_camera_deg=cam,
         tilt_horizontal_deg=hor,
         axis_source="disc",
+        geometry=geometry,
     )

@@ -8,13 +8,15 @@ import numpy as np
 
 from sunkit.errors import ValidationError
 from sunkit.measure.results import PlantMeasurement, ViewMeasurement
+from sunkit.measure.uncertainty import frames_uncertainty, fused_uncertainty
 
 __all__ = ["fuse_plant"]
 
 
-def _mean(vals: list[float]) -> float:
-    v = [x for x in vals if x is not None and math.isfinite(x)]
-    return float(np.mean(v)) if v else float("nan")
+def _frames(views: list[ViewMeasurement], kind: str, trait: str) -> tuple[float, float]:
+    """Mean and standard uncertainty of one trait over the measured views of one kind (its frames)."""
+    sel = [v for v in views if v.view == kind]
+    return frames_uncertainty([getattr(v, f"{trait}_mm") for v in sel], [getattr(v, f"{trait}_u_mm") for v in sel])
 
 
 def fuse_plant(
@@ -23,8 +25,10 @@ def fuse_plant(
     """Fuse the view measurements of one plant.
 
     The front view gives the diameter; the side view gives the rim thickness and a second
-    diameter (the band's lateral extent). Failed views are ignored. Several views of one kind are
-    averaged first.
+    diameter (the band's lateral extent). Failed views are ignored. Several views of one kind (frames)
+    are averaged first. Each fused number carries a standard uncertainty (``diameter_u_mm``,
+    ``thickness_u_mm``): the frames' mean's u with their spread, then the fusion rule's u with the
+    views' disagreement, in quadrature (:func:`sunkit.measure.uncertainty.fused_uncertainty`).
 
     Parameters
     ----------
@@ -61,31 +65,36 @@ def fuse_plant(
         raise ValidationError(f"fuse_plant: views of several plants given: {sorted(ids)}")
     pid = plant_id if plant_id is not None else (next(iter(ids)) if ids else "")
     ok = [v for v in views if v.ok]
-    d_front = _mean([v.diameter_mm for v in ok if v.view == "front"])
-    d_side = _mean([v.diameter_mm for v in ok if v.view == "side"])
-    thick = _mean([v.thickness_mm for v in ok if v.view == "side"])
+    d_front, u_front = _frames(ok, "front", "diameter")
+    d_side, u_side = _frames(ok, "side", "diameter")
+    thick, u_thick = _frames(ok, "side", "thickness")
     avail = [d for d in (d_front, d_side) if math.isfinite(d)]
     extra_flags: list[str] = []
     if not avail:
-        diameter = float("nan")
+        diameter, source = float("nan"), "none"
+    elif len(avail) == 1:
+        diameter, source = avail[0], ("front" if math.isfinite(d_front) else "side")
     elif fuse == "front":
-        diameter = d_front if math.isfinite(d_front) else d_side
-        if math.isfinite(d_front) and math.isfinite(d_side) and d_side > d_front * (1.0 + occluded_gap):
-            diameter = d_side
+        diameter, source = d_front, "front"
+        if d_side > d_front * (1.0 + occluded_gap):
+            diameter, source = d_side, "side"
             extra_flags.append("front_outline_occluded")
     elif fuse == "mean":
-        diameter = float(np.mean(avail))
+        diameter, source = float(np.mean(avail)), "mean"
     else:
-        diameter = float(np.max(avail))
+        diameter, source = (d_side, "side") if d_side > d_front else (d_front, "front")
     diff = d_side - d_front if (math.isfinite(d_side) and math.isfinite(d_front)) else float("nan")
     pct = 100.0 * diff / d_front if math.isfinite(diff) and d_front > 0 else float("nan")
     flags = ";".join([f"{v.view}:{f}" for v in views for f in v.flags.split(";") if f] + extra_flags)
+    u_diameter = fused_uncertainty(source, front=(d_front, u_front), side=(d_side, u_side))["u_mm"]
     return PlantMeasurement(
         plant_id=pid,
         diameter_mm=diameter,
         thickness_mm=thick,
         diameter_front_mm=d_front,
         diameter_side_mm=d_side,
+        diameter_u_mm=u_diameter,
+        thickness_u_mm=u_thick,
         view_diff_mm=float(diff),
         view_diff_pct=float(pct),
         n_views=len(ok),

@@ -7,7 +7,10 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
+import numpy as np
+
 from sunkit.errors import ValidationError
+from sunkit.measure.geometry import Circle3D, Ellipse3D, MeasuredGeometry
 
 __all__ = ["DiameterResult", "ThicknessResult", "ViewMeasurement", "PlantMeasurement"]
 
@@ -36,6 +39,16 @@ class DiameterResult:
         Boundary points used.
     method : str
         ``ellipse``, ``hull`` or ``circle``.
+    fit_rms_mm : float
+        RMS radial residual of the outer-outline points about the fitted ellipse, mm.
+    n_fit : int
+        Outline points on the fitted outer ellipse.
+    hull_guard : bool
+        The ellipse's major axis disagreed with the outline's hull and the hull replaced it.
+    ellipse, circle : Ellipse3D, Circle3D or None
+        The fitted ellipse and circle in the camera frame (not in ``to_dict``).
+    on_ellipse : (n_boundary,) bool or None
+        Which boundary points lie on the fitted outer ellipse (not in ``to_dict``).
     """
 
     diameter_mm: float
@@ -47,9 +60,16 @@ class DiameterResult:
     outer_fraction: float
     n_boundary: int
     method: str
+    fit_rms_mm: float = NAN
+    n_fit: int = 0
+    hull_guard: bool = False
+    ellipse: Ellipse3D | None = field(default=None, repr=False, compare=False)
+    circle: Circle3D | None = field(default=None, repr=False, compare=False)
+    on_ellipse: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """The scalar estimates as a dict (without ``ellipse``, ``circle``, ``on_ellipse``)."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("ellipse", "circle", "on_ellipse")}
 
 
 @dataclass(frozen=True)
@@ -71,6 +91,11 @@ class ThicknessResult:
     n_upper, n_lower : int
         ``planes`` only: outline points on the front (disc-margin) and the back boundary plane;
         -1 for the other methods. Few points on one plane mean that boundary is hidden.
+    upper_mm, lower_mm : float
+        ``planes`` only: offsets of the front and back plane along the band's axis from its axis
+        point, mm (NaN for the other methods).
+    rms_upper_mm, rms_lower_mm : float
+        ``planes`` only: RMS axial residual of the outline points on each plane, mm.
     """
 
     thickness_mm: float
@@ -80,8 +105,13 @@ class ThicknessResult:
     method: str
     n_upper: int = -1
     n_lower: int = -1
+    upper_mm: float = NAN
+    lower_mm: float = NAN
+    rms_upper_mm: float = NAN
+    rms_lower_mm: float = NAN
 
     def to_dict(self) -> dict[str, Any]:
+        """The fields as a dict."""
         return asdict(self)
 
 
@@ -98,6 +128,10 @@ class ViewMeasurement:
         the view cannot give it.
     thickness_mm : float
         Rim thickness (side views only; NaN for front views).
+    diameter_u_mm, thickness_u_mm : float
+        Standard uncertainty of ``diameter_mm`` and ``thickness_mm``, mm: the quadrature sum of
+        the view's uncertainty budget (:mod:`sunkit.measure.uncertainty`; its terms are in
+        ``geometry.budgets``); NaN where the number is.
     n_points : int
         Interior depth points used (after denoising).
     status : str
@@ -125,13 +159,18 @@ class ViewMeasurement:
     method : str
         Short description of the chain (boundary / diameter / thickness methods).
     params : dict
-        The resolved MeasureConfig (not in ``to_dict``; see ``config_dict``).
+        The resolved MeasureConfig (not in ``to_dict``).
+    geometry : MeasuredGeometry or None
+        What was fitted, in the camera frame (not in ``to_dict``: it is no table column; see
+        :meth:`to_json`); None for a failed view.
     """
 
     plant_id: str
     view: str
     diameter_mm: float = NAN
     thickness_mm: float = NAN
+    diameter_u_mm: float = NAN
+    thickness_u_mm: float = NAN
     n_points: int = 0
     status: str = "ok"
     error: str = ""
@@ -147,20 +186,27 @@ class ViewMeasurement:
     fill_fraction: float = NAN
     method: str = ""
     params: dict = field(default_factory=dict, repr=False, compare=False)
+    geometry: MeasuredGeometry | None = field(default=None, repr=False, compare=False)
 
     @property
     def ok(self) -> bool:
+        """True when the view measured (``status == "ok"``)."""
         return self.status == "ok"
 
     def to_dict(self) -> dict[str, Any]:
-        """One ``views.csv`` row (without ``params``)."""
-        d = asdict(self)
-        d.pop("params")
+        """One ``views.csv`` row (without ``params`` and ``geometry``)."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("params", "geometry")}
+
+    def to_json(self) -> dict[str, Any]:
+        """The row and the geometry: :meth:`to_dict` plus ``geometry`` (:meth:`MeasuredGeometry.to_dict`
+        or None), read back by :meth:`from_dict`."""
+        d = self.to_dict()
+        d["geometry"] = None if self.geometry is None else self.geometry.to_dict()
         return d
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> ViewMeasurement:
-        """Rebuild a measurement from :meth:`to_dict` output (the inverse: ``from_dict(v.to_dict()) == v``).
+        """Rebuild a measurement from :meth:`to_dict` or :meth:`to_json` output (``from_dict(v.to_dict()) == v``).
 
         Parameters
         ----------
@@ -168,7 +214,9 @@ class ViewMeasurement:
             A ``views.csv`` row as a dict, e.g. read back from JSON: keys are field names other
             than ``params`` (``plant_id`` and ``view`` required, the others optional); a ``None``
             value (JSON ``null``, as in a failed row) takes the field's default (NaN for the
-            lengths in mm and angles in degrees, ``""`` for text, 0 for ``n_points``).
+            lengths in mm and angles in degrees, ``""`` for text, 0 for ``n_points``). A
+            ``geometry`` mapping (as :meth:`to_json` writes it) becomes a
+            :class:`~sunkit.measure.geometry.MeasuredGeometry`.
 
         Returns
         -------
@@ -178,13 +226,16 @@ class ViewMeasurement:
         Raises
         ------
         ValidationError
-            A key is not a field of ``ViewMeasurement`` (or is ``params``).
+            A key is not a field of ``ViewMeasurement`` (or is ``params``), or the geometry is malformed.
         """
         names = {f.name for f in fields(cls) if f.name != "params"}
         unknown = sorted(set(d) - names)
         if unknown:
             raise ValidationError(f"ViewMeasurement: unknown key(s) {unknown}; expected some of {sorted(names)}")
-        return cls(**{k: v for k, v in d.items() if v is not None})
+        kw = {k: v for k, v in d.items() if v is not None}
+        if isinstance(kw.get("geometry"), Mapping):
+            kw["geometry"] = MeasuredGeometry.from_dict(kw["geometry"])
+        return cls(**kw)
 
 
 @dataclass(frozen=True)
@@ -195,11 +246,15 @@ class PlantMeasurement:
     ----------
     plant_id : str
     diameter_mm : float
-        Fused diameter (``fuse``: mean or max of the available view diameters).
+        Fused diameter (``fuse``: the front view's, the mean or the max of the available view diameters).
     thickness_mm : float
         Rim thickness (from the side view(s)).
     diameter_front_mm, diameter_side_mm : float
         Per-view diameters (NaN when missing or failed).
+    diameter_u_mm, thickness_u_mm : float
+        Standard uncertainty of ``diameter_mm`` and ``thickness_mm``, mm: the views' uncertainties
+        combined as the fusion combines the values, with the views' disagreement and the spread of
+        several frames in quadrature (:func:`sunkit.measure.uncertainty.fused_uncertainty`).
     view_diff_mm : float
         Side minus front diameter.
     view_diff_pct : float
@@ -207,7 +262,7 @@ class PlantMeasurement:
     n_views : int
         Views that measured successfully.
     fuse : str
-        ``mean`` or ``max``.
+        ``front``, ``mean`` or ``max``.
     flags : str
         Union of the views' flags, prefixed by view (``front:low_depth_fill``).
     """
@@ -217,6 +272,8 @@ class PlantMeasurement:
     thickness_mm: float = NAN
     diameter_front_mm: float = NAN
     diameter_side_mm: float = NAN
+    diameter_u_mm: float = NAN
+    thickness_u_mm: float = NAN
     view_diff_mm: float = NAN
     view_diff_pct: float = NAN
     n_views: int = 0

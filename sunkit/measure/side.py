@@ -8,6 +8,7 @@
     -> axis corrected until the outline's two boundary curves are planar (Hough-like tilt search)
     -> thickness = distance between the two envelope planes of the outline (occlusion only ever
        shortens the band) -> diameter from the silhouette angle and the band's nearest depth
+    -> the uncertainty budgets of both (sunkit.measure.uncertainty) and the fitted geometry
 
 All lengths are millimetres in the camera frame (x right, y down, z forward).
 """
@@ -27,6 +28,7 @@ from sunkit.errors import MeasurementError
 from sunkit.measure.config import MeasureConfig
 from sunkit.measure.diameter import hull_diameter, plane_coordinates
 from sunkit.measure.results import ThicknessResult
+from sunkit.measure.side_geometry import band_outline_rays, side_geometry
 from sunkit.measure.thickness import (
     cylindrical_coordinates,
     fit_band_planes,
@@ -34,6 +36,7 @@ from sunkit.measure.thickness import (
     visible_theta_max,
 )
 from sunkit.measure.tilt import disc_tilt
+from sunkit.measure.uncertainty import side_diameter_budget, side_thickness_budget
 from sunkit.measure.window import EDGE, SURFACE, ViewWindow
 
 __all__ = ["measure_side"]
@@ -52,8 +55,10 @@ def measure_side(run: ViewWindow) -> dict:
     dict
         ``diameter_mm``, ``thickness_mm`` (mm; thickness NaN when withheld), ``tilt_camera_deg``,
         ``tilt_horizontal_deg`` (degrees), ``axis_source`` (``disc``, ``band`` or ``pca``),
-        ``radius_mm`` (the band surface's radius, NaN without one) and ``n_sectors`` (thickness
-        sectors used; not a field of :class:`sunkit.measure.ViewMeasurement`).
+        ``radius_mm`` (the band surface's radius, NaN without one), ``diameter_u_mm`` and
+        ``thickness_u_mm`` (standard uncertainties, mm), ``geometry`` (the fitted band, its planes,
+        outline and axis, :class:`sunkit.measure.geometry.MeasuredGeometry`) and ``n_sectors``
+        (thickness sectors used; not a field of :class:`sunkit.measure.ViewMeasurement`).
 
     Raises
     ------
@@ -76,6 +81,7 @@ def measure_side(run: ViewWindow) -> dict:
         bnd = _band_outline(band, rays, pts, tol)
     else:
         bnd = run.outer_ring_points(inl)
+    res = None
     if band is None or cfg.thickness_method == "extent":
         t = pts @ axis
         thick = float(np.percentile(t, 99) - np.percentile(t, 1))
@@ -96,15 +102,44 @@ def measure_side(run: ViewWindow) -> dict:
     thick = _withhold_thickness(run, thick, withhold, curve_pts)
     cam, hor = disc_tilt(axis)
     run.check_plausible(diameter, thick)
+    budgets = _side_budgets(run, pts, band, axis, res, thick, diameter, source)
     return dict(
         diameter_mm=diameter,
         thickness_mm=thick,
+        diameter_u_mm=budgets["diameter"]["u_mm"] if np.isfinite(diameter) else float("nan"),
+        thickness_u_mm=budgets["thickness"]["u_mm"] if np.isfinite(thick) else float("nan"),
         tilt_camera_deg=cam,
         tilt_horizontal_deg=hor,
         axis_source=source,
         radius_mm=float(band.radius_mm) if band is not None else float("nan"),
         n_sectors=n_sec,
+        geometry=side_geometry(run, pts, bnd, band, axis, res, tol, rays is not None, budgets),
     )
+
+
+def _side_budgets(run: ViewWindow, pts: np.ndarray, band: Cylinder | None, axis: np.ndarray,
+                  res: ThicknessResult | None, thick: float, diameter: float, source: str) -> dict:
+    """The uncertainty budgets of the side view's thickness and diameter (:mod:`sunkit.measure.uncertainty`)."""
+    cfg = run.cfg
+    a = axis / np.linalg.norm(axis)
+    cen = pts.mean(0)
+    noise = float(band.scale_mm) if band is not None else float("nan")
+    budgets = {}
+    if np.isfinite(thick):
+        planes = res is not None and res.method == "planes"
+        budgets["thickness"] = side_thickness_budget(
+            thickness_mm=thick, axis=a, centre_mm=cen, fx_px=run.intr.fx, band_noise_mm=noise, n_points=len(pts),
+            rms_front_mm=res.rms_upper_mm if planes else float("nan"), n_front=res.n_upper if planes else 0,
+            rms_back_mm=res.rms_lower_mm if planes else float("nan"), n_back=res.n_lower if planes else 0,
+            axis_from_band=source == "band", config=cfg,
+        )
+    if np.isfinite(diameter):
+        nearest = quantile(np.linalg.norm(pts - np.outer(pts @ a, a), axis=1), 0.01)
+        budgets["diameter"] = side_diameter_budget(
+            diameter_mm=diameter, centre_mm=cen, fx_px=run.intr.fx, nearest_mm=float(nearest), band_noise_mm=noise,
+            config=cfg,
+        )
+    return budgets
 
 
 def _band_points(run: ViewWindow) -> tuple[np.ndarray, np.ndarray]:
@@ -279,12 +314,8 @@ def _side_axis_candidates(pts: np.ndarray) -> list[np.ndarray]:
 def _band_outline(band, rays: np.ndarray, pts: np.ndarray, tol: float) -> np.ndarray:
     """The band outline on the band surface: rays that hit it, within eight pixels (plus half their extent) of
     the band's measured points along the axis (silhouette rays and far hits carry no position)."""
-    bnd, hit = band.intersect_rays(rays)
-    tp = band.axial(pts)
-    lo, hi = quantile(tp, [0.005, 0.995])
-    margin = 8 * tol + 0.5 * (hi - lo)
-    tb = band.axial(bnd)
-    return bnd[hit & (tb > lo - margin) & (tb < hi + margin)]
+    bnd, keep = band_outline_rays(band, rays, pts, tol)
+    return bnd[keep]
 
 
 def _outline_score(band, rays, pts, cfg: MeasureConfig, tol: float, bnd: np.ndarray | None = None) -> int:

@@ -138,6 +138,8 @@ class BandPlanes:
     support : int
         Harmonic mean of the upper and lower curve points on their planes (how planar the outline
         is; small when either curve is missing).
+    rms_upper_mm, rms_lower_mm : float
+        RMS axial residual of the boundary points on each plane, mm (NaN without points).
     """
 
     axis: np.ndarray
@@ -146,6 +148,8 @@ class BandPlanes:
     n_upper: int
     n_lower: int
     support: int = 0
+    rms_upper_mm: float = float("nan")
+    rms_lower_mm: float = float("nan")
 
     @property
     def thickness_mm(self) -> float:
@@ -289,8 +293,10 @@ def fit_band_planes(
     wu, wl = np.abs(ru) < band_w, np.abs(rl) < band_w
     nu, nl = int(wu.sum()), int(wl.sum())
     support = int(round(2.0 * nu * nl / (nu + nl))) if nu + nl else 0  # both curves must be planar
+    rms_u = float(np.sqrt(np.mean(ru[wu] ** 2))) / scale if nu else float("nan")
+    rms_l = float(np.sqrt(np.mean(rl[wl] ** 2))) / scale if nl else float("nan")
     # the offsets were measured along a + eps (not unit): rescale to the unit axis
-    return BandPlanes(a_new, c_up / scale, c_lo / scale, int(wu.sum()), int(wl.sum()), support)
+    return BandPlanes(a_new, c_up / scale, c_lo / scale, int(wu.sum()), int(wl.sum()), support, rms_u, rms_l)
 
 
 def visible_theta_max(band, *, limb_margin_deg: float, sector_deg: float) -> float:
@@ -369,7 +375,8 @@ def measure_thickness(
         # the planes are envelopes of the outline: never wider than the outline itself
         span = float(up.max() - lo.min()) if len(cs) else float("nan")
         value = float(min(pl.thickness_mm, span + 2 * curve_tol_mm)) if np.isfinite(span) else pl.thickness_mm
-        return ThicknessResult(value, extent, med, len(cs), "planes", pl.n_upper, pl.n_lower)
+        return ThicknessResult(value, extent, med, len(cs), "planes", pl.n_upper, pl.n_lower, pl.upper_mm,
+                               pl.lower_mm, pl.rms_upper_mm, pl.rms_lower_mm)
     cs, up, lo = sector_thicknesses(t, theta, sector_deg=sector_deg, theta_max=theta_max, curve_tol_mm=curve_tol_mm)
     if method == "extent":
         med = float(np.median(up - lo)) if len(cs) else float("nan")

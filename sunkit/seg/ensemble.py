@@ -63,7 +63,8 @@ class EnsembleSeg(nn.Module):
         outs = [m(x) for m in self.members]
         k = len(outs)
         nm = outs[0][1].shape[1]
-        shapes = {(tuple(p.shape), tuple(q.shape)) for p, q in outs}
+        # plain ints: under the ONNX exporter's tracer a size is a tensor, and equal tensors hash apart
+        shapes = {(tuple(int(d) for d in p.shape), tuple(int(d) for d in q.shape)) for p, q in outs}
         if len(shapes) != 1:
             raise ModelError(f"ensemble members disagree on their output shapes: {sorted(shapes)}")
         nb = outs[0][0].shape[1] - nm  # 4 + nc

@@ -41,8 +41,10 @@ positive (another head in the background), and keeping it would move the measure
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -59,7 +61,7 @@ from sunkit.seg.result import CropPrediction, Refiner, SegResult, SoftMask, Soft
 from sunkit.seg.tta import fuse_mirrored, place_probabilities
 from sunkit.seg.weights import DEFAULT_EDGE_WEIGHTS, DEFAULT_REFINER, DEFAULT_WEIGHTS, load_weights
 
-__all__ = ["EDGE_CLASS", "Predictor", "load_predictor"]
+__all__ = ["EDGE_CLASS", "Predictor", "intra_op_threads", "load_predictor"]
 
 logger = logging.getLogger(__name__)
 
@@ -71,8 +73,10 @@ class Predictor:
 
     Parameters
     ----------
-    model : torch.nn.Module
-        Eval-mode forward ``[1, 3, h, w] -> (preds [1, 4+nc+32, A], proto [1, 32, h/4, w/4])``.
+    model : torch.nn.Module or OnnxSegModel
+        Eval-mode forward ``[B, 3, h, w] -> (preds [B, 4+nc+32, A], proto [B, 32, h/4, w/4])``: the torch
+        model or its ONNX Runtime session (:class:`sunkit.seg.onnx_backend.OnnxSegModel`). The image and
+        its mirror image of the test-time flip go through it as one batch of two.
     config : PredictConfig, optional
         Settings; default :class:`PredictConfig` (an unset ``imgsz`` is 640, an unset ``zoom`` off).
     device : str
@@ -117,9 +121,10 @@ class Predictor:
         self.edge = edge
 
     def _forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``preds [1, 4+nc+32, A]`` and ``proto [1, 32, h/4, w/4]`` of the letterboxed batch ``x``."""
+        """``preds [B, 4+nc+32, A]`` and ``proto [B, 32, h/4, w/4]`` of the letterboxed batch ``x`` ``[B, 3, h, w]``."""
         out = self.model(x)
-        if not (isinstance(out, tuple | list) and len(out) == 2 and out[0].ndim == 3 and out[1].ndim == 4):
+        if not (isinstance(out, tuple | list) and len(out) == 2 and out[0].ndim == 3 and out[1].ndim == 4
+                and out[0].shape[0] == out[1].shape[0] == x.shape[0]):
             raise ModelError("model: eval-mode forward must return (preds [B, 4+nc+32, A], proto [B, 32, h, w])")
         return out[0], out[1]
 
@@ -205,18 +210,38 @@ class Predictor:
     def _flip_fused(self, color: np.ndarray) -> SoftResult:
         """The image's pass fused with its mirror image's, both down to ``min(conf, zoom_conf)``."""
         low = min(self.config.conf, self.config.zoom_conf)  # a class one run finds weakly still adds its score
-        one = self._run(color, conf=low, with_probs=True)
-        mirrored = self._run(np.ascontiguousarray(color[:, ::-1]), conf=low, with_probs=True)
+        one, mirrored = self._runs([color, np.ascontiguousarray(color[:, ::-1])], conf=low, with_probs=True)
         return fuse_mirrored(one.result, one.best, mirrored.best)
 
     def _run(self, color: np.ndarray, conf: float | None = None, *, with_probs: bool = False) -> SoftPass:
         """One pass of the model at ``conf`` (default the config's); with ``with_probs`` the best
         detection of each class keeps its mask probabilities (:attr:`SoftPass.best`, else empty)."""
+        return self._runs([color], conf, with_probs=with_probs)[0]
+
+    def _runs(self, colors: list[np.ndarray], conf: float | None = None, *,
+              with_probs: bool = False) -> list[SoftPass]:
+        """:meth:`_run` of several images, letterboxed to one shape when they can be and then sent
+        through the model as one batch (the same outputs as one forward each, fewer calls)."""
+        cfg = self.config
+        boxed = [letterbox(c, (cfg.imgsz, cfg.imgsz), auto=cfg.auto, stride=32) for c in colors]
+        groups: dict[tuple[int, ...], list[int]] = {}
+        for i, (img, _, _) in enumerate(boxed):
+            groups.setdefault(img.shape, []).append(i)
+        outs: list[tuple[torch.Tensor, torch.Tensor] | None] = [None] * len(colors)
+        for idx in groups.values():
+            x = torch.from_numpy(np.stack([boxed[i][0] for i in idx])).to(self.device).permute(0, 3, 1, 2).float() / 255.0
+            preds, proto = self._forward(x)
+            for j, i in enumerate(idx):
+                outs[i] = (preds[j:j + 1], proto[j:j + 1])
+        return [self._decode(color, *outs[i], boxed[i][1], boxed[i][2], conf, with_probs)
+                for i, color in enumerate(colors)]
+
+    def _decode(self, color: np.ndarray, preds: torch.Tensor, proto: torch.Tensor, ratio, pad,
+                conf: float | None, with_probs: bool) -> SoftPass:
+        """Detections and masks of one image from its forward outputs (``preds [1, 4+nc+32, A]``,
+        ``proto [1, 32, h/4, w/4]``) and its letterbox ``ratio`` and ``pad``."""
         cfg = self.config
         h0, w0 = color.shape[:2]
-        img, ratio, pad = letterbox(color, (cfg.imgsz, cfg.imgsz), auto=cfg.auto, stride=32)
-        x = torch.from_numpy(np.ascontiguousarray(img)).to(self.device).permute(2, 0, 1)[None].float() / 255.0
-        preds, proto = self._forward(x)
         nc = preds.shape[1] - 4 - proto.shape[1]
         conf = cfg.conf if conf is None else conf
         det = non_max_suppression(preds.float(), conf=conf, iou=cfg.iou, max_det=cfg.max_det, nc=nc)[0]
@@ -258,6 +283,19 @@ class Predictor:
             inst_np = np.zeros((0, h0, w0), dtype=bool)
         res = SegResult.from_detections(inst_np, boxes_np, scores_np, cls_np, cfg.num_classes, cfg.merge)
         return SoftPass(res, best)
+
+
+@contextlib.contextmanager
+def intra_op_threads(n: int | None) -> Iterator[int]:
+    """torch's intra-op threads set to ``n`` inside the block (None: unchanged), restored after;
+    yields the number in force. An ONNX Runtime model loaded inside takes it too."""
+    before = torch.get_num_threads()
+    if n is not None:
+        torch.set_num_threads(int(n))
+    try:
+        yield torch.get_num_threads()
+    finally:
+        torch.set_num_threads(before)
 
 
 def _rgb(color) -> np.ndarray:
@@ -330,6 +368,10 @@ def load_predictor(
     model, meta = load_weights(path)
     if hasattr(model, "fuse"):
         model.fuse()  # BatchNorm folded into the convolutions: same eval outputs, faster
+    if config.backend == "onnx":
+        from sunkit.seg.onnx_backend import onnx_model_for
+
+        model = onnx_model_for(path, model)
     meta = dict(meta or {})
     size = config.imgsz if config.imgsz is not None else _meta_get(meta, "imgsz")
     classes = config.classes if config.classes is not None else _meta_get(meta, "classes")

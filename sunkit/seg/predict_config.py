@@ -16,9 +16,11 @@ import numpy as np
 
 from sunkit.errors import ValidationError
 
-__all__ = ["MERGE_MODES", "PredictConfig"]
+__all__ = ["BACKENDS", "MERGE_MODES", "PredictConfig"]
 
 MERGE_MODES = ("best", "union")
+#: Inference backends of the predictor (:attr:`PredictConfig.backend`).
+BACKENDS = ("torch", "onnx")
 
 
 @dataclass(frozen=True)
@@ -88,6 +90,10 @@ class PredictConfig:
         (:data:`sunkit.seg.weights.DEFAULT_EDGE_WEIGHTS` when that file exists), a weights file, or
         None (the main model's own edge). It runs with this config's ``flip_tta`` and edge
         ``mask_threshold``. In :attr:`Predictor.config` it records the model in use.
+    backend : {"torch", "onnx"}
+        What runs the model's forward: torch eager (the training and reference path), or ONNX
+        Runtime on the CPU (:mod:`sunkit.seg.onnx_backend`: the weights exported once, cached by
+        their SHA-256; about twice as fast). Everything around the forward is the same code.
     """
 
     imgsz: int | None = None
@@ -108,10 +114,13 @@ class PredictConfig:
     mask_threshold: tuple[float, ...] = (0.5, 0.6)
     refiner: str | None = "auto"
     edge_weights: str | None = "auto"
+    backend: str = "onnx"
 
     def __post_init__(self) -> None:
         def put(name: str, value) -> None:  # normalise a field of the frozen instance
             object.__setattr__(self, name, value)
+        if self.backend not in BACKENDS:
+            raise ValidationError(f"backend: expected one of {', '.join(BACKENDS)}, got {self.backend!r}")
         if self.merge not in MERGE_MODES:
             raise ValidationError(f"merge: expected one of {', '.join(MERGE_MODES)}, got {self.merge!r}")
         imgsz = self.imgsz

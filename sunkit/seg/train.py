@@ -45,7 +45,7 @@ from sunkit.seg.optim import build_optimizer, lr_schedule, optimizer_step, warm_
 from sunkit.seg.resolved import ResolvedTraining, fit_epochs_to_budget, resolve_training
 from sunkit.seg.train_config import TrainConfig
 from sunkit.seg.val import validate
-from sunkit.seg.weights import load_weights
+from sunkit.seg.weights import load_weights, resolve_weights
 
 __all__ = ["train", "train_one_epoch", "evaluate", "checkpoint"]
 
@@ -339,8 +339,10 @@ def _fitness(metrics: dict) -> float | None:
 
 
 def _load_init_weights(model: nn.Module, cfg: TrainConfig, nc: int) -> str:
-    """Load ``cfg.init_weights`` into ``model`` (cut to ``cfg.init_classes``); returns the file's sha256."""
-    init_model, init_meta = load_weights(cfg.init_weights, device="cpu")
+    """Load ``cfg.init_weights`` into ``model`` (cut to ``cfg.init_classes``); returns the file's sha256.
+    ``"shipped"`` and ``"shipped-edge"`` name the shipped weights (:func:`sunkit.seg.weights.resolve_weights`)."""
+    path = resolve_weights(cfg.init_weights)
+    init_model, init_meta = load_weights(path, device="cpu")
     if init_meta.get("ensemble_members"):
         raise ModelError(f"{cfg.init_weights}: an ensemble cannot initialise a training run; pass one of its "
                          f"members ({', '.join(m['source'] for m in init_meta['ensemble_members'])})")
@@ -355,7 +357,7 @@ def _load_init_weights(model: nn.Module, cfg: TrainConfig, nc: int) -> str:
     if cfg.init_classes is not None:
         state = _select_classes(state, model.state_dict(), list(cfg.init_classes), where=cfg.init_weights)
     model.load_state_dict(state)
-    return hash_file(cfg.init_weights)
+    return hash_file(path)
 
 
 def _as_list(values):

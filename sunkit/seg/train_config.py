@@ -125,7 +125,8 @@ class TrainConfig:
         Show a progress bar with the losses.
     init_weights : str or None
         Start from these weights (a ``sunkit/weights`` file or a checkpoint; same variant and class
-        count) instead of a random initialisation: a fine-tuning run. The file's sha256 is recorded.
+        count) instead of a random initialisation: a fine-tuning run. ``"shipped"`` names the shipped
+        two-class weights, ``"shipped-edge"`` the shipped disc-edge model. The file's sha256 is recorded.
     init_classes : tuple of int or None
         With ``init_weights`` of more output classes than this run trains: the init model's output
         classes whose class-prediction rows start this run's classes (``(1,)`` starts a disc-edge-only

@@ -50,6 +50,7 @@ __all__ = [
     "export_weights",
     "load_weights",
     "read_weights_meta",
+    "resolve_weights",
     "save_ensemble",
     "save_weights",
 ]
@@ -63,7 +64,16 @@ DEFAULT_REFINER = Path(__file__).resolve().parents[1] / "weights" / "edge-refine
 #: default for the zoom crop's disc edge when it exists (``PredictConfig.edge_weights="auto"``);
 #: absent means the main model's own edge.
 DEFAULT_EDGE_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "mbla-yolo-edge.pt"
+#: Names that stand for the shipped files wherever a weights path is read for training
+#: (``sunkit train --init-weights shipped``): the two-class model and the disc-edge model.
+SHIPPED = {"shipped": DEFAULT_WEIGHTS, "shipped-edge": DEFAULT_EDGE_WEIGHTS}
 WEIGHTS_FORMAT = "sunkit-seg-weights/1"
+
+
+def resolve_weights(path: str | os.PathLike[str]) -> Path:
+    """``path`` as a file path: ``"shipped"`` and ``"shipped-edge"`` (:data:`SHIPPED`) name the
+    shipped weights, anything else is a path."""
+    return SHIPPED.get(os.fspath(path), Path(path))
 _REQUIRED = ("model_state", "variant", "num_classes", "class_names", "imgsz")
 _TENSORS = ("model_state", "ensemble_states")
 

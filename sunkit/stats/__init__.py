@@ -40,6 +40,7 @@ from sunkit.stats.tables import (
     residual_summary,
     view_table,
 )
+from sunkit.stats.uncertainty import uncertainty_coverage
 
 __all__ = [
     "METRICS",
@@ -73,4 +74,5 @@ __all__ = [
     "read_plants",
     "residual_summary",
     "view_table",
+    "uncertainty_coverage",
 ]

@@ -1,0 +1,63 @@
+"""The segmentation options that ``sunkit segment`` and ``sunkit measure --masks model`` share.
+
+Each option's help shows the real default, read from :class:`~sunkit.seg.predict_config.PredictConfig`;
+:func:`predict_config` turns the options given (None = not given) into the config.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from sunkit.seg.predict_config import BACKENDS, PredictConfig
+
+__all__ = ["Backend", "Conf", "Device", "EdgeWeights", "FlipTta", "MaskThreshold", "Refiner", "Zoom", "predict_config"]
+
+_D = PredictConfig()
+
+Conf = Annotated[float | None, typer.Option(
+    "--conf", min=0.0, max=1.0, help=f"Detection confidence threshold. Default: {_D.conf}.")]
+Zoom = Annotated[bool | None, typer.Option(
+    "--zoom/--no-zoom", help="Two-pass prediction: whole image, then a crop around the head. Default: as the "
+    "weights were trained (on for the shipped weights).")]
+FlipTta = Annotated[bool | None, typer.Option(
+    "--flip-tta/--no-flip-tta", help="Also segment the mirrored image and fuse the two. Default: "
+    f"{'on' if _D.flip_tta else 'off'}.")]
+MaskThreshold = Annotated[list[float] | None, typer.Option(
+    "--mask-threshold", help="Mask probability threshold; once for all classes, or twice (disc_surface, "
+    f"disc_edge). Default: {' '.join(str(t) for t in _D.mask_threshold)}.")]
+Refiner = Annotated[str | None, typer.Option(
+    "--refiner", help="Second-stage disc-edge refiner: a file from `sunkit refine train`, 'none', or 'auto' "
+    "(the shipped one, when it was trained on these weights). Default: auto.")]
+EdgeWeights = Annotated[str | None, typer.Option(
+    "--edge-weights", help="Single-task disc-edge model for the zoom crop of side views: a file from "
+    "`sunkit train` with classes [1], 'none', or 'auto' (the shipped one when it exists). Default: auto.")]
+Backend = Annotated[str | None, typer.Option(
+    "--backend", help=f"What runs the model: {' or '.join(BACKENDS)} (ONNX Runtime, CPU; the same masks on "
+    f"the benchmark card, about twice as fast). Default: {_D.backend}.")]
+Device = Annotated[str, typer.Option(
+    "--device", help="Torch device of the model (cpu, cuda, cuda:1; the onnx backend runs on the CPU only). "
+    "Default: cpu.")]
+
+
+def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_tta: bool | None = None,
+                   mask_threshold: list[float] | None = None, refiner: str | None = None,
+                   edge_weights: str | None = None, backend: str | None = None) -> PredictConfig:
+    """The :class:`PredictConfig` of the options given (None: the default); ``'none'`` switches the
+    refiner or the edge model off.
+
+    Raises
+    ------
+    ValidationError
+        An option has an impossible value (the config's own checks).
+    """
+    options = {"conf": conf, "zoom": zoom, "flip_tta": flip_tta,
+               "mask_threshold": tuple(mask_threshold) if mask_threshold else None, "refiner": refiner,
+               "edge_weights": edge_weights, "backend": backend}
+    config = PredictConfig(**{k: v for k, v in options.items() if v is not None})
+    if refiner is not None and refiner.lower() == "none":
+        config = config.replace(refiner=None)
+    if edge_weights is not None and edge_weights.lower() == "none":
+        config = config.replace(edge_weights=None)
+    return config

@@ -1,0 +1,75 @@
+"""sunkit.seg.onnx_backend: the ONNX Runtime backend computes the torch model's outputs, any batch and
+size, and exports a weights file once."""
+
+import numpy as np
+import pytest
+import torch
+
+import sunkit.seg.onnx_backend as ob
+from sunkit.errors import ModelError, ValidationError
+from sunkit.seg.model import build_model
+from sunkit.seg.predict_config import PredictConfig
+
+
+@pytest.fixture(scope="module")
+def model():
+    torch.manual_seed(3)
+    m = build_model("mbla-yolo", num_classes=2)
+    with torch.no_grad():  # non-trivial BatchNorm statistics, so that folding them is tested
+        for mod in m.modules():
+            if isinstance(mod, torch.nn.BatchNorm2d):
+                mod.running_mean.uniform_(-0.2, 0.2)
+                mod.running_var.uniform_(0.5, 2.0)
+    return m.eval()
+
+
+@pytest.fixture()
+def weights_file(tmp_path):
+    w = tmp_path / "w.pt"
+    w.write_bytes(b"stands in for a weights file: only its hash names the export")
+    return w
+
+
+@torch.inference_mode()
+def test_onnx_model_matches_torch_at_any_batch_and_size(model, weights_file, tmp_path, monkeypatch):
+    monkeypatch.setenv("SUNKIT_ONNX_CACHE", str(tmp_path / "cache"))
+    fast = ob.onnx_model_for(weights_file, model, threads=1)
+    assert fast.path.parent == tmp_path / "cache" and fast.path.is_file()
+    for shape in [(1, 3, 64, 64), (2, 3, 64, 96), (1, 3, 96, 64)]:
+        x = torch.rand(shape)
+        ref = model(x)
+        got = fast(x)
+        assert [tuple(t.shape) for t in got] == [tuple(t.shape) for t in ref]
+        np.testing.assert_allclose(got[0].numpy(), ref[0].numpy(), atol=2e-3, rtol=1e-4)  # boxes in px
+        np.testing.assert_allclose(got[1].numpy(), ref[1].numpy(), atol=1e-4)
+
+
+def test_the_export_is_cached_by_the_weights_hash(model, weights_file, tmp_path, monkeypatch):
+    monkeypatch.setenv("SUNKIT_ONNX_CACHE", str(tmp_path / "cache"))
+    calls = []
+    real = ob.export_inference_onnx
+    monkeypatch.setattr(ob, "export_inference_onnx", lambda m, p: calls.append(p) or real(m, p))
+    first = ob.onnx_model_for(weights_file, model).path
+    again = ob.onnx_model_for(weights_file, model).path
+    assert first == again and len(calls) == 1  # exported once
+    weights_file.write_bytes(b"other weights")
+    assert ob.onnx_model_for(weights_file, model).path != first and len(calls) == 2
+    assert not list((tmp_path / "cache").glob("*.part"))  # written under a temporary name, then renamed
+
+
+def test_cache_beside_the_weights_by_default(weights_file, monkeypatch):
+    monkeypatch.delenv("SUNKIT_ONNX_CACHE", raising=False)
+    assert ob.onnx_cache_dir(weights_file) == weights_file.parent / ".onnx-cache"
+
+
+def test_onnx_backend_is_cpu_only_and_the_config_checks_the_name(model, weights_file, tmp_path, monkeypatch):
+    monkeypatch.setenv("SUNKIT_ONNX_CACHE", str(tmp_path / "cache"))
+    fast = ob.onnx_model_for(weights_file, model)
+    with pytest.raises(ModelError, match="CPU only"):
+        fast.to("cuda")
+    with pytest.raises(ValidationError, match="backend"):
+        PredictConfig(backend="tensorrt")
+    bad = tmp_path / "bad.onnx"
+    bad.write_bytes(b"not a graph")
+    with pytest.raises(ModelError, match="bad.onnx"):
+        ob.OnnxSegModel(bad)
