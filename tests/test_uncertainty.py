@@ -87,6 +87,9 @@ def test_frames_uncertainty_adds_the_spread_of_several_frames():
     assert u == pytest.approx(math.sqrt(2.0 / 4 + spread**2))
     assert unc.frames_uncertainty([100.0], [1.5]) == (100.0, 1.5)
     assert math.isnan(unc.frames_uncertainty([float("nan")], [1.0])[0])
+    med, u3 = unc.frames_uncertainty([100.0, 101.0, 130.0], [1.0, 1.0, 1.0])  # one frame gone wrong
+    assert med == 101.0  # the median, not the mean (110.3)
+    assert u3 == pytest.approx(math.sqrt(3.0 / 9 + (math.pi / 2) * np.var([100.0, 101.0, 130.0], ddof=1) / 3))
 
 
 def test_fused_uncertainty_mean_rule_and_disagreement():

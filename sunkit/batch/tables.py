@@ -201,6 +201,8 @@ def views_table(records: Sequence[Mapping[str, Any]], manifest: pd.DataFrame) ->
         [None if v is None or (isinstance(v, float) and math.isnan(v)) else int(v) for v in views["n_points"]],
         dtype="Int64",
     )
+    if "frame" in manifest.columns and (manifest["frame"].astype(str) != "").any():
+        _add_frame_summary(views)
     for column in manifest.columns:
         if column in _MANIFEST_INTERNAL:
             continue
@@ -209,11 +211,37 @@ def views_table(records: Sequence[Mapping[str, Any]], manifest: pd.DataFrame) ->
     return views
 
 
+def _add_frame_summary(views: pd.DataFrame) -> None:
+    """With a ``frame`` column in the manifest: per ``(plant_id, view)``, the number of frames
+    measured and each trait's median and spread (sample standard deviation, mm; blank for one
+    frame) over them, on every row of the group (what the plant's fusion uses)."""
+    ok = views["status"] == "ok"
+    keys = list(zip(views["plant_id"].astype(str), views["view"].astype(str), strict=True))
+    groups: dict[tuple[str, str], list[int]] = {}
+    for i, key in enumerate(keys):
+        if ok.iloc[i]:
+            groups.setdefault(key, []).append(i)
+    columns: dict[str, list[Any]] = {"view_n_frames": []}
+    for trait in ("diameter", "thickness"):
+        columns[f"view_{trait}_median_mm"] = []
+        columns[f"view_{trait}_spread_mm"] = []
+    for key in keys:
+        idx = groups.get(key, [])
+        columns["view_n_frames"].append(len(idx))
+        for trait in ("diameter", "thickness"):
+            values = views[f"{trait}_mm"].to_numpy(dtype=float)[idx] if idx else np.zeros(0)
+            values = values[np.isfinite(values)]
+            columns[f"view_{trait}_median_mm"].append(float(np.median(values)) if len(values) else None)
+            columns[f"view_{trait}_spread_mm"].append(float(np.std(values, ddof=1)) if len(values) > 1 else None)
+    for name, values in columns.items():
+        views[name] = values
+
+
 def _plant_notes(
     plant_id: str, rows: Sequence[tuple[str, Mapping[str, Any]]]
 ) -> tuple[list[str], str, str]:
     """Views measured, status and error text of one plant from its (view, record) rows."""
-    ok_views = [view for view, rec in rows if rec.get("status") == "ok"]
+    ok_views = list(dict.fromkeys(view for view, rec in rows if rec.get("status") == "ok"))  # frames: one view
     problems = []
     for view in ("front", "side"):
         if view in ok_views:

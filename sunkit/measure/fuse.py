@@ -14,7 +14,7 @@ __all__ = ["fuse_plant"]
 
 
 def _frames(views: list[ViewMeasurement], kind: str, trait: str) -> tuple[float, float]:
-    """Mean and standard uncertainty of one trait over the measured views of one kind (its frames)."""
+    """Median and standard uncertainty of one trait over the measured views of one kind (its frames)."""
     sel = [v for v in views if v.view == kind]
     return frames_uncertainty([getattr(v, f"{trait}_mm") for v in sel], [getattr(v, f"{trait}_u_mm") for v in sel])
 
@@ -26,7 +26,7 @@ def fuse_plant(
 
     The front view gives the diameter; the side view gives the rim thickness and a second
     diameter (the band's lateral extent). Failed views are ignored. Several views of one kind (frames)
-    are averaged first. Each fused number carries a standard uncertainty (``diameter_u_mm``,
+    are combined first, by their median. Each fused number carries a standard uncertainty (``diameter_u_mm``,
     ``thickness_u_mm``): the frames' mean's u with their spread, then the fusion rule's u with the
     views' disagreement, in quadrature (:func:`sunkit.measure.uncertainty.fused_uncertainty`).
 

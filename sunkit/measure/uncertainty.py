@@ -43,9 +43,11 @@ Side view, diameter (the silhouette width): ``boundary_mm`` = √2 · ``u_edge_b
 ``width_mm`` = ``u_side_width`` · D (4 %): a side view sees one width of the head, between the
 minor and the major axis of an elliptical disc and less where petals hide the band's flanks.
 
-Fusion (:func:`frames_uncertainty`, :func:`fused_uncertainty`): several frames of one view are
-averaged; their mean's u is √(Σ u_i²) / n in quadrature with the frames' spread s / √n (s: their
-sample standard deviation). The plant's diameter takes the u of the value its rule picked (the
+Fusion (:func:`frames_uncertainty`, :func:`fused_uncertainty`): several frames of one view (the
+manifest's ``frame`` column) are combined by their median, robust to a frame gone wrong; its u is
+√(Σ u_i²) / n in quadrature with the frames' spread c · s / √n (s: their sample standard deviation;
+c = √(π/2), the median's efficiency against the mean, from three frames on; two frames' median is
+their mean, c = 1). The plant's diameter takes the u of the value its rule picked (the
 front view's, the side view's, or √(u_f² + u_s²) / 2 for ``mean``) in quadrature with the views'
 disagreement beyond what their own u explain: ``disagreement_mm`` = √max(0, (Δ / 2)² - (u_f² +
 u_s²) / 4), Δ the side minus the front diameter. The thickness comes from the side view alone.
@@ -257,7 +259,7 @@ def side_diameter_budget(
 
 
 def frames_uncertainty(values: Sequence[float], u: Sequence[float]) -> tuple[float, float]:
-    """Mean of several frames of one view and its standard uncertainty.
+    """Median of several frames of one view and its standard uncertainty (module docstring).
 
     Parameters
     ----------
@@ -268,10 +270,10 @@ def frames_uncertainty(values: Sequence[float], u: Sequence[float]) -> tuple[flo
 
     Returns
     -------
-    mean, u_mean : float
-        The mean (NaN without a finite value) and √(Σ u_i²) / n in quadrature with the frames'
-        spread s / √n (s: the sample standard deviation; 0 for one frame), mm; ``u_mean`` is NaN
-        when a frame with a value has no finite u.
+    median, u_median : float
+        The median (NaN without a finite value) and √(Σ u_i²) / n in quadrature with the frames'
+        spread c · s / √n (s: the sample standard deviation, 0 for one frame; c = √(π/2) from three
+        frames on, else 1), mm; ``u_median`` is NaN when a frame with a value has no finite u.
     """
     pairs = [(float(v), float("nan") if w is None else float(w))
              for v, w in zip(values, u, strict=True) if v is not None and math.isfinite(v)]
@@ -280,8 +282,9 @@ def frames_uncertainty(values: Sequence[float], u: Sequence[float]) -> tuple[flo
     v = np.array([p[0] for p in pairs])
     w = np.array([p[1] for p in pairs])
     n = len(v)
-    spread = float(np.std(v, ddof=1)) / math.sqrt(n) if n > 1 else 0.0
-    return float(v.mean()), float(math.sqrt(float(np.sum(w * w)) / n**2 + spread**2))
+    c = math.sqrt(math.pi / 2) if n >= 3 else 1.0
+    spread = c * float(np.std(v, ddof=1)) / math.sqrt(n) if n > 1 else 0.0
+    return float(np.median(v)), float(math.sqrt(float(np.sum(w * w)) / n**2 + spread**2))
 
 
 def fused_uncertainty(
