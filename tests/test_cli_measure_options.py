@@ -1,0 +1,71 @@
+"""``sunkit measure``: the options the Python API has reach run_measure (--config, the segmentation
+options with --masks model, --device, --threads), and impossible combinations fail with one line."""
+
+import pytest
+from batch_helpers import dataset  # noqa: F401  (fixture)
+from typer.testing import CliRunner
+
+import sunkit.batch as batch
+from sunkit.cli import app
+from sunkit.measure.config import MeasureConfig
+from sunkit.seg.predict_config import PredictConfig
+
+runner = CliRunner()
+
+
+@pytest.fixture
+def seen(monkeypatch):
+    calls = {}
+
+    def fake(samples, out, **kw):
+        import pandas as pd
+
+        calls.update(kw)
+        return pd.DataFrame({"status": ["ok"]}), pd.DataFrame({"plant_id": ["p"]})
+
+    monkeypatch.setattr(batch, "run_measure", fake)
+    return calls
+
+
+def test_measure_passes_the_segmentation_options_and_device(seen, tmp_path):
+    res = runner.invoke(app, ["measure", "s.csv", "--out", str(tmp_path), "--conf", "0.3", "--no-flip-tta",
+                              "--mask-threshold", "0.5", "--mask-threshold", "0.7", "--edge-weights", "none",
+                              "--backend", "torch", "--device", "cpu", "--threads", "3"])
+    assert res.exit_code == 0, res.output
+    assert seen["predict"] == PredictConfig(conf=0.3, flip_tta=False, mask_threshold=(0.5, 0.7), edge_weights=None,
+                                            backend="torch")
+    assert (seen["device"], seen["threads"], seen["masks"]) == ("cpu", 3, "model")
+    res = runner.invoke(app, ["measure", "s.csv", "--out", str(tmp_path)])
+    assert res.exit_code == 0 and seen["predict"] == PredictConfig() and seen["threads"] is None
+
+
+def test_measure_config_file_sets_measure_config_fields(seen, tmp_path):
+    cfg = tmp_path / "m.yaml"
+    cfg.write_text("axis_search_points: 1234\n")
+    res = runner.invoke(app, ["measure", "s.csv", "--out", str(tmp_path), "--masks", "labels", "--config", str(cfg)])
+    assert res.exit_code == 0, res.output
+    assert seen["config"] == MeasureConfig().replace(axis_search_points=1234) and seen["predict"] is None
+
+
+def test_measure_config_and_option_errors_are_one_line(seen, tmp_path):
+    res = runner.invoke(app, ["measure", "s.csv", "--out", str(tmp_path), "--config", str(tmp_path / "absent.yaml")])
+    assert res.exit_code == 2 and "absent.yaml: measurement config file not found" in res.output
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("a: [1\n")
+    res = runner.invoke(app, ["measure", "s.csv", "--out", str(tmp_path), "--config", str(bad)])
+    assert res.exit_code == 2 and "bad.yaml: not a YAML or JSON file" in res.output
+    res = runner.invoke(app, ["measure", "s.csv", "--out", str(tmp_path), "--masks", "labels", "--backend", "torch"])
+    assert res.exit_code == 2 and "--backend" in res.output and "--masks model" in res.output
+    res = runner.invoke(app, ["measure", "s.csv", "--out", str(tmp_path), "--backend", "tpu"])
+    assert res.exit_code == 2 and "backend" in res.output and "Traceback" not in res.output
+
+
+def test_measure_help_shows_default_values_not_python_names():
+    import typer
+
+    command = typer.main.get_command(app).commands["measure"]
+    helps = {p.name: p.help or "" for p in command.params}
+    assert "Default: 0.25" in helps["conf"] and "Default: onnx" in helps["backend"]
+    assert "Default: 0.5 0.6" in helps["mask_threshold"]
+    assert not any("PredictConfig" in h or "sunkit." in h for h in helps.values())
+    assert runner.invoke(app, ["measure", "--help"]).exit_code == 0
