@@ -11,8 +11,9 @@ manifest is shorter):
 1. **sunkit, end to end**: the real command, ``sunkit measure SAMPLES --masks model --workers W``
    in a fresh process, on N/2 and on N captures. The difference of the two wall times is the time
    of N/2 captures once started (read -> segment -> measure -> tables); the rest of the N/2 run is
-   start-up (imports, workers, model loading). Also the process's peak memory (``ru_maxrss`` of the
-   children, MB).
+   start-up (imports, workers, model loading). Also each run's peak memory (``ru_maxrss``, MB, of
+   the process or its largest Dask worker): equal for N/2 and N when memory does not grow with the
+   manifest.
 2. **Per-stage split** (one process, one thread, the default predictor, each stage timed per
    capture): read, segment, measure, and the tables at the end; per backend (``torch``, ``onnx``).
 3. **The plain chain** a user would write, in one process with torch's default threads: read, the
@@ -30,7 +31,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -58,15 +58,33 @@ def _manifest(samples: Path, n: int, out: Path) -> Path:
     return out
 
 
-def _sunkit_run(manifest: Path, out: Path, workers: int) -> float:
-    """Wall seconds of ``sunkit measure --masks model`` in a fresh process."""
+_WRAP = """
+import resource, sys
+rss_file = sys.argv.pop(1)
+sys.argv[0] = "sunkit"
+from sunkit.cli import main
+try:
+    main()
+finally:
+    mb = [resource.getrusage(w).ru_maxrss / 1024 for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+    open(rss_file, "w").write(f"{max(mb):.1f}")
+"""
+
+
+def _sunkit_run(manifest: Path, out: Path, workers: int) -> tuple[float, float]:
+    """Wall seconds and peak RSS (MB; of the process, or of its largest Dask worker) of
+    ``sunkit measure --masks model`` in a fresh process."""
     env = dict(os.environ, OMP_NUM_THREADS="1" if workers > 1 else os.environ.get("OMP_NUM_THREADS", ""))
     env = {k: v for k, v in env.items() if v != ""}
-    cmd = [str(ROOT / ".venv" / "bin" / "sunkit"), "measure", str(manifest), "--out", str(out), "--masks", "model",
+    rss_file = out.with_suffix(".rss")
+    cmd = [sys.executable, "-c", _WRAP, str(rss_file), "measure", str(manifest), "--out", str(out), "--masks", "model",
            "--workers", str(workers), "--quiet"]
     t = time.perf_counter()
-    subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - t
+    try:
+        subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL)
+    except SystemExit:
+        pass
+    return time.perf_counter() - t, float(rss_file.read_text())
 
 
 def _stage_split(manifest: Path, backend: str) -> dict:
@@ -163,18 +181,17 @@ def main(argv: list[str] | None = None) -> int:
         split = _manifest(ns.samples, ns.split_captures, tmp / "split.csv")
         if "sunkit" not in ns.skip:
             _sunkit_run(half, tmp / "warm", ns.workers)  # the ONNX export cache and the page cache, once
-            t_half = _sunkit_run(half, tmp / "run_half", ns.workers)
-            t_full = _sunkit_run(full, tmp / "run_full", ns.workers)
+            t_half, rss_half = _sunkit_run(half, tmp / "run_half", ns.workers)
+            t_full, rss_full = _sunkit_run(full, tmp / "run_full", ns.workers)
             n_half, n_full = ns.captures // 2, ns.captures
             per = (t_full - t_half) / (n_full - n_half)
-            rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
             result["sunkit"] = {"workers": ns.workers, "wall_s": {str(n_half): round(t_half, 2), str(n_full): round(t_full, 2)},
                                 "captures_per_s_once_started": round(1 / per, 3),
                                 "start_up_s": round(t_half - n_half * per, 2),
-                                "peak_rss_mb_largest_child": round(rss, 1)}
+                                "peak_rss_mb": {str(n_half): rss_half, str(n_full): rss_full}}
             print(f"sunkit measure --workers {ns.workers}: {1 / per:.2f} captures/s once started, "
                   f"start-up {t_half - n_half * per:.1f} s (wall {t_half:.1f} s / {n_half}, {t_full:.1f} s / {n_full}); "
-                  f"peak RSS {rss:.0f} MB", flush=True)
+                  f"peak RSS {rss_half:.0f} MB / {n_half}, {rss_full:.0f} MB / {n_full}", flush=True)
         if "split" not in ns.skip:
             result["split"] = [_stage_split(split, b) for b in ("torch", "onnx")]
             for s in result["split"]:
