@@ -44,8 +44,12 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check sunkit tests benchmarks docs
 
+# JupyterLab on notebooks/ with the project's lab settings (notebooks/.jupyter/labconfig/page_config.json:
+# dash's unbuilt @plotly/dash-jupyterlab extension off and no "Build Recommended" dialog; see
+# notebooks/.jupyter/README.md) and without Open3D's WebRTC visualiser banner in every kernel
 lab: $(STAMP)
-	$(VENV)/bin/jupyter lab notebooks/
+	JUPYTER_CONFIG_PATH="$(CURDIR)/notebooks/.jupyter$${JUPYTER_CONFIG_PATH:+:$$JUPYTER_CONFIG_PATH}" \
+	OPEN3D_DISABLE_WEB_VISUALIZER=true $(VENV)/bin/jupyter lab notebooks/
 
 # the shipped segmentation weights from scratch (about 6 h 30 min on a 2-core CPU): the train card,
 # step 1 on whole images (its best epoch exported), then zoom fine-tunes 1-4, each from the previous

@@ -26,4 +26,10 @@ Units, frames and shapes, everywhere in the package:
 Heavy dependencies (torch, open3d, plotly) load only in the subpackages that need them.
 """
 
+import os as _os
+
+# Open3D prints a WebVisualizer banner into every notebook cell that first imports it; sunkit never
+# uses that visualizer (set before any submodule imports open3d; a user's own setting wins)
+_os.environ.setdefault("OPEN3D_DISABLE_WEB_VISUALIZER", "true")
+
 __version__ = "0.1.0"

@@ -11,7 +11,8 @@ Writes into ``out_dir``:
   ``plants.csv`` has the per-view columns;
 - ``metrics_truth.csv``: the same table as ``metrics.csv`` against ``truth_csv`` (synthetic data only);
 - ``evaluate.json``: inputs, options and package version;
-- ``report.html``: the interactive figures, self-contained (plotly.js inline).
+- ``report.html``: the run (from ``provenance.json`` beside ``plants_csv``), the tables, per-plant flags and
+  capture thumbnails, and the interactive figures, self-contained (plotly.js inline).
 """
 
 from __future__ import annotations
@@ -206,7 +207,7 @@ def evaluate_run(
     if report:
         write_report(
             out / "report.html", pairs=pairs, metrics=metrics, views=views,
-            truth_pairs=truth_pairs, truth_metrics=truth_metrics,
+            truth_pairs=truth_pairs, truth_metrics=truth_metrics, plants=plants, run_dir=Path(plants_csv).parent,
             title=f"sunkit evaluation: {Path(plants_csv).name} vs {Path(measurements_csv).name}",
         )
         written.append("report.html")

@@ -21,7 +21,7 @@ def seen(monkeypatch):
         import pandas as pd
 
         calls.update(kw)
-        return pd.DataFrame({"status": ["ok"]}), pd.DataFrame({"plant_id": ["p"]})
+        return pd.DataFrame({"status": ["ok"]}), pd.DataFrame()  # no plants: no report to write
 
     monkeypatch.setattr(batch, "run_measure", fake)
     return calls
@@ -69,3 +69,17 @@ def test_measure_help_shows_default_values_not_python_names():
     assert "Default: 0.5 0.6" in helps["mask_threshold"]
     assert not any("PredictConfig" in h or "sunkit." in h for h in helps.values())
     assert runner.invoke(app, ["measure", "--help"]).exit_code == 0
+
+
+def test_measure_writes_the_run_report_and_clouds(dataset, tmp_path):  # noqa: F811
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["measure", str(dataset), "--out", str(out), "--masks", "labels", "--quiet",
+                              "--save-clouds"])
+    assert res.exit_code == 0, res.output
+    page = (out / "report.html").read_text()
+    assert "The run" in page and "p3" in page and "sunkit evaluate" in page
+    assert {p.name for p in (out / "clouds").glob("1*.ply")} >= {"1.ply", "1_disc_surface.ply"}
+    none = tmp_path / "none"
+    assert runner.invoke(app, ["measure", str(dataset), "--out", str(none), "--masks", "labels", "--quiet",
+                               "--no-report"]).exit_code == 0
+    assert not (none / "report.html").exists() and not (none / "clouds").exists()

@@ -5,9 +5,11 @@ or execution counts, with their first code cell tagged ``parameters``.
 
 Each notebook runs offline on the CPU in a fresh kernel with its ``parameters`` cell overridden to
 write under a temporary folder; a cell that raises fails the test, and each notebook must leave the
-files its last steps write. The synthetic dataset and one measurement run are made once per test
-worker and shared by the notebooks that only read them (03-06, given the shared dataset's parameters
-so that ``ensure_dataset`` reuses it); 00-02 make their own, as a user would.
+files its last steps write. The synthetic dataset and one measurement run (label masks) are made once
+per test worker and shared by the notebooks that only read them (03-06, given the shared dataset's
+parameters so that ``ensure_dataset`` reuses it; 05 opens the folder as its ``data_dir`` and reuses
+the run with ``masks="labels"``); 00-02 and 07 make their own, as a user would (07 from synthetic
+RealSense recordings). ``tests/test_notebooks_optional.py`` runs 00 and 05 on captures alone.
 
 A notebook whose sunkit API is not available is skipped with a reason that names the missing
 function, never run against a stand-in.
@@ -34,9 +36,11 @@ SHARED = {"n_plants": 3, "seed": 0, "image_scale": 0.5}
 # notebook -> (sunkit functions its cells call, parameter overrides (paths relative to tmp), files it writes)
 CASES = {
     "00_quickstart.ipynb": (
-        ["sunkit.datasets:ensure_dataset", "sunkit.workflows:ensure_measurement", "sunkit.evaluation:evaluate_run"],
-        {"out_root": "{tmp}/00"},  # the default: the demo card (4 plants), checksum-verified
-        ["00/measure/plants.csv", "00/evaluate/metrics.csv", "00/evaluate/report.html"],
+        ["sunkit.datasets:ensure_dataset", "sunkit.datasets:dataset_folder", "sunkit.workflows:ensure_measurement",
+         "sunkit.workflows:read_capture_masks", "sunkit.evaluation:evaluate_run"],
+        {"out_root": "{tmp}/00"},  # the default: the demo card (4 plants), checksum-verified, model masks
+        ["00/data/demo/samples.csv", "00/measure/demo_model/plants.csv", "00/evaluate/demo_model/metrics.csv",
+         "00/evaluate/demo_model/report.html"],
     ),
     "01_data_and_synthesis.ipynb": (
         ["sunkit.synth:generate_dataset", "sunkit.plots:plot_capture_preview", "sunkit.io:read_measurements"],
@@ -66,8 +70,9 @@ CASES = {
         ["04/measure/plants.csv", "04/measure/views.csv"],
     ),
     "05_residual_analysis.ipynb": (
-        ["sunkit.datasets:ensure_dataset", "sunkit.workflows:ensure_measurement", "sunkit.evaluation:evaluate_run"],
-        {**SHARED, "data_dir": "{data}", "run_dir": "{run}", "eval_dir": "{tmp}/05", "n_boot": 50},
+        ["sunkit.datasets:open_dataset", "sunkit.workflows:ensure_measurement", "sunkit.evaluation:evaluate_run"],
+        {"data_dir": "{data}", "run_dir": "{run}", "masks": "labels", "eval_dir": "{tmp}/05", "n_boot": 50,
+         "out_root": "{tmp}/05_root"},
         ["05/metrics.csv", "05/report.html", "05/pairs.csv"],
     ),
     "06_interval_statistics.ipynb": (
@@ -75,6 +80,13 @@ CASES = {
          "sunkit.stats:compare_with_paper"],
         {**SHARED, "data_dir": "{data}", "run_dir": "{run}", "n_boot": 50},
         [],
+    ),
+    "07_your_own_captures.ipynb": (
+        ["pyrealsense2:recorder", "sunkit.io.realsense:write_recording", "sunkit.workflows:write_demo_recordings",
+         "sunkit.workflows:read_capture_masks", "sunkit.datasets:open_dataset"],
+        {"out_root": "{tmp}/07"},  # the default: synthetic recordings of one plant, 3 frames per view, model masks
+        ["07/recordings/017_front.db3", "07/captures/samples.csv", "07/measure/plants.csv",
+         "07/measure/observations.csv"],
     ),
 }
 

@@ -24,9 +24,18 @@ PRED = np.array([158.0, 183.0, 200.0, 226.0, np.nan])
 
 def test_plot_along_id_dual_axes_colors():
     fig = plot_along_id(IDS, MEAS, PRED)
-    measured, predicted = fig.data
-    assert (measured.name, measured.yaxis, measured.line.color) == ("measured", "y", MEASURED_COLOR)
-    assert (predicted.name, predicted.yaxis, predicted.line.color) == ("predicted", "y2", PREDICTED_COLOR)
+    predicted, measured = fig.data
+    assert (measured.name, measured.yaxis, measured.line.color) == ("measured", "y2", MEASURED_COLOR)
+    assert (predicted.name, predicted.yaxis, predicted.line.color) == ("predicted", "y", PREDICTED_COLOR)
+    assert (fig.layout.yaxis2.side, fig.layout.yaxis.side) == ("left", "right")  # measured left, as the paper
+
+
+def test_plot_along_id_measured_drawn_on_top_with_distinct_markers():
+    # plotly draws the overlaying axis's traces above the base axis's
+    fig = plot_along_id(IDS, MEAS, PRED)
+    predicted, measured = fig.data
+    assert fig.layout[f"yaxis{measured.yaxis[1:]}"].overlaying == predicted.yaxis
+    assert measured.marker.symbol != predicted.marker.symbol
 
 
 def test_plot_along_id_shared_range_by_default():
@@ -96,3 +105,17 @@ def test_plot_interval_errors_one_box_per_interval_in_order():
 def test_plot_shape_mismatch_raises():
     with pytest.raises(ValidationError, match="one length"):
         plot_along_id(IDS[:2], MEAS, PRED)
+
+
+def test_plot_residuals_3d_camera_across_the_diagonal_with_height():
+    fig = plot_residuals_3d(IDS, MEAS, PRED)
+    eye = fig.layout.scene.camera.eye
+    assert eye.x == pytest.approx(-eye.y) and abs(eye.x) > 1.0  # across x = y, not along it
+    assert fig.layout.height == 600
+
+
+def test_order_intervals_by_size_not_alphabet():
+    from sunkit.plots import order_intervals
+
+    assert order_intervals([">220", "170-220", "<170", ">220", ""]) == ["<170", "170-220", ">220"]
+    assert order_intervals(["28-40", "small", "<28"]) == ["<28", "28-40", "small"]

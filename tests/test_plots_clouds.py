@@ -53,3 +53,18 @@ def test_screenshot_cloud_returns_image(disc, tmp_path):
     img = screenshot_cloud(disc, tmp_path / "shot.png", window_size=(160, 120))
     assert img.shape == (120, 160, 3) and img.dtype == np.uint8 and (tmp_path / "shot.png").is_file()
     assert img.min() < 200  # something other than the white background was drawn
+
+
+def test_plot_cloud_stages_flying_pixels_do_not_squash_the_view(disc):
+    raw = np.vstack([disc, [[0.0, 0.0, 3500.0], [10.0, 5.0, 4000.0]]])  # two flying pixels metres behind
+    fig = plot_cloud_stages({"raw": raw, "denoised": disc})
+    for key in ("scene", "scene2"):
+        lo, hi = fig.layout[key].zaxis.range
+        assert hi - lo < 400.0 and lo < 600.0 < hi
+    assert max(fig.data[0].z) < 1000.0 and "2 beyond the view" in fig.layout.annotations[0].text
+
+
+def test_plot_cloud_clip_false_keeps_every_point(disc):
+    raw = np.vstack([disc, [[0.0, 0.0, 3500.0]]])
+    assert max(plot_cloud(raw, clip=False).data[0].z) == 3500.0
+    assert plot_cloud(raw).layout.height == 600

@@ -7,12 +7,31 @@ from sunkit.errors import ValidationError
 from sunkit.plots import overlay_masks, plot_depth, plot_image, plot_mask_overlay
 
 
-def test_overlay_masks_blends_only_masked_pixels():
+def test_overlay_masks_outlines_leave_the_inside_visible():
+    img = np.full((40, 40, 3), 100, np.uint8)
+    masks = np.zeros((2, 40, 40), bool)
+    masks[0, 10:30, 10:30] = True
+    out = overlay_masks(img, masks, thickness_px=1, colors=[(0, 200, 255), (255, 0, 200)], halo=False)
+    assert out[10, 20].tolist() == [0, 200, 255]  # the boundary is drawn in the class colour
+    assert out[20, 20].tolist() == [100, 100, 100]  # the inside is the image, not a fill
+    assert out[2, 2].tolist() == [100, 100, 100]  # so is the outside
+
+
+def test_overlay_masks_edge_drawn_on_top_in_its_own_colour():
+    img = np.zeros((40, 40, 3), np.uint8)
+    masks = np.zeros((2, 40, 40), bool)
+    masks[0, 10:30, 10:30] = True
+    masks[1, 10:30, 10:14] = True  # shares the surface's left boundary
+    out = overlay_masks(img, masks, thickness_px=1, colors=[(0, 200, 255), (255, 0, 200)], halo=False)
+    assert out[20, 10].tolist() == [255, 0, 200] and out[20, 29].tolist() == [0, 200, 255]
+
+
+def test_overlay_masks_fill_alpha_tints_inside():
     img = np.zeros((4, 5, 3), np.uint8)
     masks = np.zeros((2, 4, 5), bool)
     masks[0, 1, 1] = True
-    out = overlay_masks(img, masks, alpha=1.0, colors=[(10, 20, 30), (0, 0, 0)])
-    assert out[1, 1].tolist() == [10, 20, 30] and out.sum() == 60
+    out = overlay_masks(img, masks, fill_alpha=1.0, thickness_px=1, colors=[(10, 20, 30), (0, 0, 0)], halo=False)
+    assert out[1, 1].tolist() == [10, 20, 30] and not out[3, 4].any()
 
 
 def test_overlay_masks_shape_mismatch_raises():

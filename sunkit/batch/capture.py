@@ -220,6 +220,9 @@ class MeasureTask:
         Predictor settings for ``masks="model"`` (None: the deployed ones).
     device : str
         Torch device of the model.
+    clouds_dir : str or None
+        Also write the capture's clouds as PLY files into this folder
+        (:func:`sunkit.cloud.export.write_clouds`, stem the row number); not part of the fingerprint.
     """
 
     row: int
@@ -236,6 +239,7 @@ class MeasureTask:
     fingerprint: str
     predict: PredictConfig | None = None
     device: str = "cpu"
+    clouds_dir: str | None = None
 
 
 def failed_record(plant_id: str, view: str, error: str) -> dict[str, Any]:
@@ -374,6 +378,10 @@ def finish_task(task: MeasureTask, prepared: PreparedCapture) -> dict[str, Any]:
         except Exception as exc:  # noqa: BLE001 - a bad input or a bug fails its row only
             error, tb = _failure(task, exc)
             record = failed_record(task.plant_id, task.view, error)
+    if task.clouds_dir and prepared.capture is not None:  # a full disk here ends the run, as for any output
+        from sunkit.cloud.export import write_clouds
+
+        write_clouds(prepared.capture, prepared.masks, task.clouds_dir, stem=str(task.row))
     if measurement is not None:
         record = to_jsonable(measurement.to_dict())
         record["plant_id"] = task.plant_id

@@ -132,6 +132,7 @@ def run_measure(
     predict: PredictConfig | None = None,
     device: str = "cpu",
     threads: int | None = None,
+    save_clouds: bool = False,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Measure every capture of a manifest; write ``views.csv``, ``plants.csv`` and ``provenance.json``.
 
@@ -178,6 +179,9 @@ def run_measure(
         captures while this thread measures, with the model's own intra-op threads set to 1. Default
         :func:`default_threads` (the cores available, at most 2); 0 runs one capture after the other
         in this thread. The tables are byte-identical either way.
+    save_clouds : bool, keyword-only
+        Also write each measured capture's clouds (scene, disc surface, disc edge; mm, camera frame)
+        as ``out_dir/clouds/<row>.ply``, ``<row>_disc_surface.ply``, ``<row>_disc_edge.ply``.
 
     Returns
     -------
@@ -253,7 +257,7 @@ def run_measure(
             row=int(row["row"]), plant_id=str(row["plant_id"]), view=str(row["view"]),
             **{c: str(row[c]) for c in _PATH_COLUMNS}, masks=masks, weights=weights_path, config=cfg,
             polygons=bool(polygons), fingerprint=fingerprint, predict=predict if masks == "model" else None,
-            device=device,
+            device=device, clouds_dir=str(out / "clouds") if save_clouds else None,
         )
 
     existing = read_shards(out) if resume else {}

@@ -86,6 +86,18 @@ def _segment_task(predictor: Predictor):
     return run
 
 
+def _write_overlays(samples_csv: Path, folder: Path) -> int:
+    """The quality-control PNGs of a segmentation's manifest (:func:`sunkit.plots.write_overlays`); stale
+    PNGs removed. Returns how many were written."""
+    from sunkit.plots.overlays import write_overlays  # numpy / OpenCV drawing, loaded only when asked for
+
+    written = {p for p in write_overlays(samples_csv, folder) if p is not None}
+    for old in folder.glob("*.png") if folder.is_dir() else ():
+        if old not in written:
+            old.unlink()
+    return len(written)
+
+
 def segment_samples(
     samples_csv: str | os.PathLike[str],
     out_dir: str | os.PathLike[str],
@@ -96,6 +108,7 @@ def segment_samples(
     predictor: Predictor | None = None,
     resume: bool = False,
     progress: bool = True,
+    save_overlays: bool = False,
 ) -> Path:
     """Segment every capture of a manifest and write YOLO-seg predictions.
 
@@ -127,6 +140,11 @@ def segment_samples(
         predictor settings and code are unchanged (module docstring).
     progress : bool
         Show a progress bar.
+    save_overlays : bool
+        Also write one quality-control PNG per segmented capture into ``out_dir/overlays/``: the
+        predicted masks' outlines on the colour image, disc surface cyan and disc edge magenta
+        (:func:`sunkit.plots.write_overlays`, named like the label files); PNGs of an earlier run
+        that this run did not write are removed.
 
     Returns
     -------
@@ -190,6 +208,7 @@ def segment_samples(
     df["segment_error"] = errors
     csv_path = out / "samples.csv"
     write_samples(df.drop(columns=["row_error"], errors="ignore"), csv_path)
+    n_overlays = _write_overlays(csv_path, out / "overlays") if save_overlays else None
     try:
         write_provenance(
             out,
@@ -198,7 +217,8 @@ def segment_samples(
             weights=weights_used,
             started_at=started,
             finished_at=now_utc(),
-            extra={"captures": len(df), "with_detections": n_found, "failed": sum(bool(e) for e in errors)},
+            extra={"captures": len(df), "with_detections": n_found, "failed": sum(bool(e) for e in errors),
+                   **({} if n_overlays is None else {"overlays": n_overlays})},
         )
     except (OSError, SunkitError) as e:  # provenance is a record, not the result
         logger.warning("%s: could not write provenance (%s)", out, e)

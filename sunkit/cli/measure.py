@@ -51,6 +51,11 @@ def measure(
         "most 2.")] = None,
     scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address.")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Skip captures already measured in OUT.")] = False,
+    save_clouds: Annotated[bool, typer.Option(
+        "--save-clouds", help="Also write OUT/clouds/<row>.ply (+ _disc_surface, _disc_edge): each capture's "
+        "coloured cloud, mm, camera frame, for Open3D, CloudCompare or MeshLab.")] = False,
+    report: Annotated[bool, typer.Option("--report/--no-report", help="Write OUT/report.html (the run, the "
+                                         "plants, the captures to look at first).")] = True,
     quiet: Quiet = False,
 ) -> None:
     """Measure disc diameter and rim thickness per capture and per plant."""
@@ -66,7 +71,12 @@ def measure(
         scheduler=scheduler, resume=resume, progress=not quiet,
         config=_measure_config(config),
         predict=predict_config(**seg) if masks.value == "model" else None, device=device, threads=threads,
+        save_clouds=save_clouds,
     )
+    if report and len(plants):
+        from sunkit.run_report import write_run_report
+
+        write_run_report(out)
     failed = int((views["status"] != "ok").sum()) if len(views) else 0
     typer.echo(f"measured {len(views)} captures ({failed} failed), {len(plants)} plants -> {out}")
     if failed == len(views):  # nothing succeeded: the tables are written, the exit status says so

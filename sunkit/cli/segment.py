@@ -39,6 +39,9 @@ def segment(
     device: Device = "cpu",
     resume: Annotated[bool, typer.Option("--resume", help="Skip captures already segmented in OUT (same inputs, "
                                          "weights and settings).")] = False,
+    save_overlays: Annotated[bool, typer.Option("--save-overlays", help="Also write OUT/overlays/<name>.png per "
+                                                "capture: the predicted mask outlines on the colour image (disc "
+                                                "surface cyan, disc edge magenta).")] = False,
     quiet: Quiet = False,
 ) -> None:
     """Segment disc surface and disc edge with the MBLA-YOLO model."""
@@ -47,7 +50,7 @@ def segment(
     config = predict_config(conf=conf, zoom=zoom, flip_tta=flip_tta, mask_threshold=mask_threshold,
                             refiner=refiner, edge_weights=edge_weights, backend=backend)
     path = segment_samples(samples_csv, out, config=config, weights=weights, device=device, resume=resume,
-                           progress=not quiet)
+                           progress=not quiet, save_overlays=save_overlays)
     typer.echo(f"wrote {path}")
     errors = pd.read_csv(path, usecols=["segment_error"], keep_default_na=False)["segment_error"]
     if (errors != "").all():  # nothing succeeded

@@ -22,6 +22,9 @@ contract: an 8-bit RGB PNG, a 16-bit depth PNG in the depth sensor's units and a
   readable recording, one without a colour or a z16 depth stream, one whose depth cannot be aligned
   (no depth units on the depth sensor, no depth-to-colour extrinsics), a colour format other than
   RGB8, BGR8, RGBA8, BGRA8, YUYV or UYVY.
+- **Without a camera**: :func:`write_recording` records captures (for instance synthetic ones with
+  a known truth, :mod:`sunkit.synth`) as a ``.db3`` through pyrealsense2's software device, so the
+  path from a recording to ``plants.csv`` can be tried, and checked, on any machine.
 """
 
 from __future__ import annotations
@@ -36,12 +39,12 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from sunkit.errors import CaptureError, DataFileError, ManifestError, SunkitError
+from sunkit.errors import CaptureError, DataFileError, ManifestError, SunkitError, ValidationError
 from sunkit.io.capture import Capture, write_capture
 from sunkit.io.intrinsics import Intrinsics
 from sunkit.io.manifest import REQUIRED_SAMPLE_COLUMNS, SPLITS, VIEWS
 
-__all__ = ["RECORDING_SUFFIXES", "RealsenseImport", "import_realsense"]
+__all__ = ["RECORDING_SUFFIXES", "RealsenseImport", "import_realsense", "write_recording"]
 
 RECORDING_SUFFIXES = (".bag", ".db3")
 _KEY = ("plant_id", "view", "frame")
@@ -345,3 +348,100 @@ def import_realsense(recording: str | Path, out_dir: str | Path, *, plant_id: st
     table.to_csv(tmp, index=False, lineterminator="\n")
     os.replace(tmp, csv)
     return RealsenseImport(csv, tuple(picks), replaced, n, maps is not None)
+
+
+def _software_stream(rs, kind, fmt, bpp: int, uid: int, intr: Intrinsics, fps: int):
+    """A software-device video stream of these intrinsics (no distortion)."""
+    ri = rs.intrinsics()
+    ri.width, ri.height, ri.fx, ri.fy, ri.ppx, ri.ppy = intr.width, intr.height, intr.fx, intr.fy, intr.cx, intr.cy
+    ri.model, ri.coeffs = rs.distortion.none, [0.0] * 5
+    s = rs.video_stream()
+    s.type, s.fmt, s.index, s.uid, s.bpp, s.fps = kind, fmt, 0, uid, bpp, fps
+    s.width, s.height, s.intrinsics = intr.width, intr.height, ri
+    return s
+
+
+def write_recording(path: str | Path, captures: list[Capture], *, fps: int = 30) -> Path:
+    """Record captures as a RealSense recording (``.db3``), as a camera streaming them would.
+
+    A pyrealsense2 ``software_device`` with a depth sensor (z16, depth units = the captures'
+    ``depth_scale``) and a colour sensor (rgb8), both with the captures' intrinsics and an identity
+    depth-to-colour extrinsic (the depth is already aligned to the colour image), is recorded with
+    ``rs.recorder``; frame ``k`` of the file is ``captures[k]``, frame number ``k``, timestamp
+    ``k / fps`` s. No camera is needed: it serves to try the path from a recording to
+    ``plants.csv``, or to check it with synthetic captures of known truth.
+
+    :func:`import_realsense` reads such a file back to the same colour pixels, depth units and
+    intrinsics (to float32 precision). Its depth goes through ``rs.align`` as a camera's would:
+    even at these 1:1 intrinsics that leaves some depth pixels empty (a few per cent; at some
+    distances whole rows or columns, from rounding in its projection) and moves some values at depth
+    edges by a pixel; the other depth pixels come back unchanged. The playback pairs colour and
+    depth per frameset and may drop the first frame: record a frame more than you mean to import.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.db3`` file to write (what pyrealsense2 2.58 and later record); replaced when it exists.
+    captures : list of Capture
+        The frames, in order: colour (H, W, 3) uint8 RGB, depth (H, W) uint16 aligned to it, all with
+        one set of intrinsics (no distortion).
+    fps : int, keyword-only
+        Frame rate of both streams (frames per second).
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ValidationError
+        No capture, something that is not a :class:`~sunkit.io.Capture`, a suffix other than
+        ``.db3``, ``fps`` below 1, or captures with different intrinsics (the message names the
+        first one that differs).
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".db3":
+        raise ValidationError(f"{path}: write_recording writes .db3 files (ROS2), got {path.suffix or 'no suffix'}")
+    if not captures:
+        raise ValidationError(f"{path}: no capture to record")
+    if int(fps) < 1:
+        raise ValidationError(f"{path}: fps must be at least 1, got {fps}")
+    bad = next((k for k, c in enumerate(captures) if not isinstance(c, Capture)), None)
+    if bad is not None:
+        raise ValidationError(f"{path}: capture {bad} is a {type(captures[bad]).__name__}, expected a Capture")
+    intr = captures[0].intrinsics
+    for k, cap in enumerate(captures):
+        if cap.intrinsics != intr:
+            raise ValidationError(f"{path}: capture {k} has intrinsics {cap.intrinsics}, capture 0 has {intr}; "
+                                  "one recording holds one camera")
+    rs = _pyrealsense()
+    dev = rs.software_device()
+    depth_sensor, color_sensor = dev.add_sensor("Depth"), dev.add_sensor("Color")
+    dprof = depth_sensor.add_video_stream(_software_stream(rs, rs.stream.depth, rs.format.z16, 2, 0, intr, fps))
+    cprof = color_sensor.add_video_stream(_software_stream(rs, rs.stream.color, rs.format.rgb8, 3, 1, intr, fps))
+    depth_sensor.add_read_only_option(rs.option.depth_units, float(intr.depth_scale))
+    identity = rs.extrinsics()
+    identity.rotation, identity.translation = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0]
+    dprof.register_extrinsics_to(cprof, identity)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.unlink(missing_ok=True)
+    recorder = rs.recorder(str(path), dev)
+    queue = rs.frame_queue(len(captures) * 2 + 2)  # the recorder writes what the sensors deliver
+    streams = ((depth_sensor, dprof, 2, "depth"), (color_sensor, cprof, 3, "color"))
+    for sensor, prof, _, _ in streams:
+        sensor.open(prof)
+        sensor.start(queue)
+    for k, cap in enumerate(captures):
+        for sensor, prof, bpp, field in streams:
+            pixels = np.ascontiguousarray(getattr(cap, field))
+            f = rs.software_video_frame()
+            f.pixels, f.bpp, f.stride = pixels, bpp, bpp * pixels.shape[1]
+            f.timestamp, f.domain, f.frame_number = k * 1000.0 / fps, rs.timestamp_domain.hardware_clock, k
+            f.profile = prof.as_video_stream_profile()
+            sensor.on_video_frame(f)
+    for sensor, _, _, _ in streams:
+        sensor.stop()
+        sensor.close()
+    del recorder  # closes the file
+    return path

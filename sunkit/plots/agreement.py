@@ -11,16 +11,19 @@ under-estimates), ``difference = predicted - measured`` in the Bland–Altman pl
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+import re
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 import plotly.graph_objects as go
-from plotly.subplots import make_subplots
 
 from sunkit.errors import ValidationError
 from sunkit.stats.agreement import agreement_metrics, bland_altman
 
 __all__ = [
+    "RESIDUALS_CAMERA",
+    "order_intervals",
     "MEASURED_COLOR",
     "PREDICTED_COLOR",
     "POSITIVE_COLOR",
@@ -38,6 +41,42 @@ POSITIVE_COLOR = "#d62728"  # red: residual > 0, under-estimation
 NEGATIVE_COLOR = "#1f4fd6"  # blue: residual < 0, over-estimation
 ZERO_COLOR = "#7f7f7f"  # grey: residual == 0 and the zero plane
 TEMPLATE = "plotly_white"
+#: the 3-D residual scatter's start view: across the x = y diagonal (where predicted and measured
+#: agree), so that plants of different sizes spread left to right and residuals up and down
+RESIDUALS_CAMERA = {"eye": {"x": 1.5, "y": -1.5, "z": 0.85}, "up": {"x": 0.0, "y": 0.0, "z": 1.0},
+                    "center": {"x": 0.0, "y": 0.0, "z": -0.2}}
+_BOUND = re.compile(r"\s*(<=|>=|<|>|\u2264|\u2265)\s*(-?\d+(?:\.\d+)?)\s*(?:mm)?\s*")
+_SPAN = re.compile(r"\s*(-?\d+(?:\.\d+)?)\s*[-\u2013]\s*(-?\d+(?:\.\d+)?)\s*(?:mm)?\s*")
+
+
+def _interval_bounds(label: str) -> tuple[float, float] | None:
+    """``(low, high)`` mm of an interval label such as ``<170``, ``170-220`` or ``>220``; None otherwise."""
+    m = _BOUND.fullmatch(label)
+    if m:
+        v = float(m.group(2))
+        return (-math.inf, v) if m.group(1) in ("<", "<=", "\u2264") else (v, math.inf)
+    m = _SPAN.fullmatch(label)
+    return (float(m.group(1)), float(m.group(2))) if m else None
+
+
+def order_intervals(labels: Iterable[str]) -> list[str]:
+    """Interval labels in size order: ``["<170", "170-220", ">220"]``, never alphabetical.
+
+    Parameters
+    ----------
+    labels : iterable of str
+        Labels as :mod:`sunkit.stats.intervals` writes them (``<a``, ``a-b``, ``>b``, in mm), with
+        repeats; blank labels are dropped.
+
+    Returns
+    -------
+    list of str
+        Each label once: those with numeric bounds by (lower, upper) bound, then any other label in
+        order of first appearance.
+    """
+    seen = [lab for lab in dict.fromkeys(str(x) for x in labels) if lab and lab != "nan"]
+    sized = sorted((b, lab) for lab in seen if (b := _interval_bounds(lab)) is not None)
+    return [lab for _, lab in sized] + [lab for lab in seen if _interval_bounds(lab) is None]
 
 
 def _triple(plant_ids, measured_mm, predicted_mm) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -80,7 +119,8 @@ def plot_along_id(
     plant_ids : array_like, shape (N,)
         Plant IDs; the x axis follows their order.
     measured_mm, predicted_mm : array_like, shape (N,), float
-        Reference (blue, left axis) and predicted (orange, right axis) values in mm.
+        Reference (blue, solid, left axis, drawn on top) and predicted (orange, dotted with open
+        diamonds, right axis) values in mm.
     trait : str, keyword-only
         Name for the axis titles.
     title : str, optional, keyword-only
@@ -91,34 +131,39 @@ def plot_along_id(
     Returns
     -------
     plotly.graph_objects.Figure
-        Two traces, ``measured`` (yaxis) and ``predicted`` (yaxis2); hover shows the plant ID.
+        Two traces, ``predicted`` (``yaxis``, on the right) then ``measured`` (``yaxis2``, on the left,
+        overlaying the first so that its line is drawn above); hover shows the plant ID.
     """
     ids, m, p, dropped = _triple(plant_ids, measured_mm, predicted_mm)
-    fig = make_subplots(specs=[[{"secondary_y": True}]])
+    fig = go.Figure()
     hover = "plant %{x}<br>%{fullData.name}: %{y:.2f} mm<extra></extra>"
-    fig.add_trace(
-        go.Scatter(x=ids, y=m, name="measured", mode="lines+markers",
-                   line={"color": MEASURED_COLOR}, marker={"color": MEASURED_COLOR, "size": 6},
-                   hovertemplate=hover),
-        secondary_y=False,
+    # plotly draws an overlaying axis's traces above the base axis's: the prediction sits on the
+    # base axis (right), the measured values on the overlaying one (left), so they stay visible
+    fig.add_trace(go.Scatter(
+        x=ids, y=p, name="predicted", mode="lines+markers", yaxis="y",
+        line={"color": PREDICTED_COLOR, "width": 4, "dash": "dot"},
+        marker={"color": PREDICTED_COLOR, "size": 11, "symbol": "diamond-open", "line": {"width": 2}},
+        hovertemplate=hover,
+    ))
+    fig.add_trace(go.Scatter(
+        x=ids, y=m, name="measured", mode="lines+markers", yaxis="y2",
+        line={"color": MEASURED_COLOR, "width": 2}, marker={"color": MEASURED_COLOR, "size": 6, "symbol": "circle"},
+        hovertemplate=hover,
+    ))
+    fig.update_layout(
+        xaxis={"title": {"text": "plant ID"}, "type": "category", "domain": [0.0, 1.0]},
+        yaxis={"title": {"text": f"predicted {trait} (mm)"}, "color": PREDICTED_COLOR, "side": "right",
+               "showgrid": False},
+        yaxis2={"title": {"text": f"measured {trait} (mm)"}, "color": MEASURED_COLOR, "side": "left",
+                "overlaying": "y", "anchor": "x"},
     )
-    fig.add_trace(
-        go.Scatter(x=ids, y=p, name="predicted", mode="lines+markers",
-                   line={"color": PREDICTED_COLOR}, marker={"color": PREDICTED_COLOR, "size": 6, "symbol": "diamond"},
-                   hovertemplate=hover),
-        secondary_y=True,
-    )
-    fig.update_xaxes(title_text="plant ID", type="category")
-    fig.update_yaxes(title_text=f"measured {trait} (mm)", color=MEASURED_COLOR, secondary_y=False)
-    fig.update_yaxes(title_text=f"predicted {trait} (mm)", color=PREDICTED_COLOR, secondary_y=True,
-                     showgrid=False)
     if shared_range and m.size:
         rng = _pad_range(float(min(m.min(), p.min())), float(max(m.max(), p.max())))
-        fig.update_yaxes(range=rng, secondary_y=False)
-        fig.update_yaxes(range=rng, secondary_y=True)
+        fig.update_layout(yaxis={"range": rng}, yaxis2={"range": rng})
     fig.update_layout(
         title=_title(title or f"{trait}: measured and predicted per plant", dropped),
-        template=TEMPLATE, hovermode="x unified", legend={"orientation": "h", "y": 1.08},
+        template=TEMPLATE, hovermode="x unified", legend={"orientation": "h", "y": 1.1, "traceorder": "reversed"},
+        height=450,
     )
     return fig
 
@@ -136,7 +181,9 @@ def plot_residuals_3d(
     """3-D residual scatter: x predicted, y measured, z residual (the paper's Figs. 11 and 13).
 
     ``residual = measured - predicted``. Red spheres are positive residuals (the method
-    under-estimates), blue spheres negative ones, grey exact zeros; a grey plane marks z = 0.
+    under-estimates), blue spheres negative ones, grey exact zeros; a grey plane marks z = 0. The
+    view starts across the x = y diagonal (:data:`RESIDUALS_CAMERA`), so that the spheres spread by
+    size instead of stacking on one line.
 
     Parameters
     ----------
@@ -205,9 +252,12 @@ def plot_residuals_3d(
             "yaxis": {"title": {"text": f"measured {trait} (mm)"}},
             "zaxis": {"title": {"text": "residual (mm)"}},
             "aspectmode": "cube",
+            "camera": RESIDUALS_CAMERA,
+            "domain": {"x": [0.0, 1.0], "y": [0.0, 0.92]},
         },
-        legend={"orientation": "h"},
-        margin={"l": 0, "r": 0, "b": 0, "t": 50},
+        legend={"orientation": "h", "x": 0.0, "y": 0.98, "yanchor": "top"},
+        height=600,
+        margin={"l": 10, "r": 10, "b": 10, "t": 50},
     )
     return fig
 
@@ -229,13 +279,15 @@ def plot_predicted_vs_measured(
     measured_mm, predicted_mm : array_like, shape (N,), float (mm)
     trait : str, keyword-only
     intervals : array_like of str, shape (N,), optional, keyword-only
-        Interval label per plant; one colour (trace) per interval.
+        Interval label per plant; one colour (trace) per interval, in size order
+        (:func:`order_intervals`).
     title : str, optional, keyword-only
 
     Returns
     -------
     plotly.graph_objects.Figure
-        Traces: one scatter per interval (or ``plants``), then ``1:1``.
+        Traces: one scatter per interval (or ``plants``), then ``1:1``. Both axes span the data
+        with a 5 % margin at one scale (the plot area, not the ranges, is made square).
     """
     ids, m, p, dropped = _triple(plant_ids, measured_mm, predicted_mm)
     keep = np.isfinite(np.asarray(measured_mm, dtype=np.float64)) & np.isfinite(
@@ -250,7 +302,7 @@ def plot_predicted_vs_measured(
         labels = labels_all[keep]
     stats = agreement_metrics(m, p)
     fig = go.Figure()
-    for lab in dict.fromkeys(labels.tolist()):
+    for lab in order_intervals(labels.tolist()) + ([""] if (labels == "").any() else []):
         sel = labels == lab
         fig.add_trace(go.Scatter(
             x=m[sel], y=p[sel], mode="markers", name=lab or "no interval", customdata=ids[sel],
@@ -266,8 +318,11 @@ def plot_predicted_vs_measured(
            f"RMSE={stats['rmse']:.2f} mm  bias={stats['bias']:+.2f} mm")
     fig.update_layout(
         title={"text": f"{_title(head, dropped)}<br><sup>{sub}</sup>"}, template=TEMPLATE,
-        xaxis={"title": {"text": f"measured {trait} (mm)"}, "range": rng},
-        yaxis={"title": {"text": f"predicted {trait} (mm)"}, "range": rng, "scaleanchor": "x", "scaleratio": 1},
+        # one scale on both axes; the plot area shrinks to a square ("domain"), the ranges stay the data's
+        xaxis={"title": {"text": f"measured {trait} (mm)"}, "range": rng, "constrain": "domain"},
+        yaxis={"title": {"text": f"predicted {trait} (mm)"}, "range": rng, "scaleanchor": "x", "scaleratio": 1,
+               "constrain": "domain"},
+        height=560,
     )
     return fig
 
@@ -314,7 +369,7 @@ def plot_bland_altman(
         title=_title(title or f"{trait}: Bland–Altman (n={ba.n})", dropped), template=TEMPLATE,
         xaxis={"title": {"text": f"mean of measured and predicted {trait} (mm)"}},
         yaxis={"title": {"text": "predicted - measured (mm)"}},
-        showlegend=False,
+        showlegend=False, height=450,
     )
     return fig
 
@@ -339,8 +394,8 @@ def plot_interval_errors(
         Interval label per plant (``pairs_table``'s ``interval``).
     trait : str, keyword-only
     order : sequence of str, optional, keyword-only
-        Interval order on the x axis (default: first appearance); intervals without plants still
-        get a (empty) slot when listed here.
+        Interval order on the x axis (default: size order, :func:`order_intervals`); intervals
+        without plants still get a (empty) slot when listed here.
     title : str, optional, keyword-only
 
     Returns
@@ -358,7 +413,7 @@ def plot_interval_errors(
     keep = np.isfinite(e)
     dropped = int((~keep).sum())
     ids, e, labs = ids[keep], e[keep], labs[keep]
-    order = list(order) if order is not None else list(dict.fromkeys(labs.tolist()))
+    order = list(order) if order is not None else order_intervals(labs.tolist())
     fig = go.Figure()
     for lab in order:
         sel = labs == lab
@@ -373,6 +428,6 @@ def plot_interval_errors(
         xaxis={"title": {"text": f"{trait} interval (mm, by the measured value)"}, "type": "category",
                "categoryorder": "array", "categoryarray": order},
         yaxis={"title": {"text": "predicted - measured (mm)"}},
-        showlegend=False,
+        showlegend=False, height=450,
     )
     return fig

@@ -1,66 +1,25 @@
-"""Images of a capture (plotly): segmentation masks over the colour image, the depth map."""
+"""Images of a capture (plotly): segmentation mask outlines on the colour image, the depth map."""
 
 from __future__ import annotations
 
 import base64
-import io
 from collections.abc import Sequence
 
 import numpy as np
 import plotly.graph_objects as go
-from PIL import Image
 
 from sunkit.errors import ValidationError
+from sunkit.plots.overlays import MASK_COLORS, overlay_masks, png_bytes
 
-__all__ = ["MASK_COLORS", "overlay_masks", "plot_mask_overlay", "plot_depth", "plot_image"]
+__all__ = ["plot_mask_overlay", "plot_depth", "plot_image"]
 
 
 def _png_source(rgb: np.ndarray) -> str:
     """A data URI of the image as PNG: far smaller in a notebook or report than the pixel array."""
-    buf = io.BytesIO()
-    Image.fromarray(rgb).save(buf, format="PNG", optimize=False)
-    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+    return "data:image/png;base64," + base64.b64encode(png_bytes(rgb)).decode("ascii")
 
 
-#: RGB per class: 0 disc_surface (yellow-orange), 1 disc_edge (magenta), then extras
-MASK_COLORS = ((255, 170, 0), (230, 0, 200), (0, 200, 255), (0, 220, 90))
 _DEFAULT_NAMES = ("disc_surface", "disc_edge")
-
-
-def overlay_masks(color, masks, *, alpha: float = 0.45, colors: Sequence[Sequence[int]] = MASK_COLORS) -> np.ndarray:
-    """Blend class masks into a colour image.
-
-    Parameters
-    ----------
-    color : array_like, shape (H, W, 3), uint8
-        RGB image.
-    masks : array_like, shape (C, H, W) or (H, W), bool
-        One mask per class (class 0 disc_surface, 1 disc_edge); later classes are drawn on top.
-    alpha : float in [0, 1], keyword-only
-        Opacity of the mask colour.
-    colors : sequence of RGB triples, keyword-only
-        Colour per class (cycled).
-
-    Returns
-    -------
-    ndarray, shape (H, W, 3), uint8
-    """
-    img = np.asarray(color)
-    mk = np.asarray(masks, dtype=bool)
-    if mk.ndim == 2:
-        mk = mk[None]
-    if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
-        raise ValidationError(f"color: expected an (H, W, 3) uint8 image, got shape {img.shape} dtype {img.dtype}")
-    if mk.ndim != 3 or mk.shape[1:] != img.shape[:2]:
-        raise ValidationError(f"masks: expected (C, {img.shape[0]}, {img.shape[1]}) bool, got shape {mk.shape}")
-    if not 0.0 <= alpha <= 1.0:
-        raise ValidationError(f"alpha: expected a value in [0, 1], got {alpha}")
-    out = img.astype(np.float64)
-    for k in range(mk.shape[0]):
-        rgb = np.asarray(colors[k % len(colors)], dtype=np.float64)
-        sel = mk[k]
-        out[sel] = (1.0 - alpha) * out[sel] + alpha * rgb
-    return np.clip(np.round(out), 0, 255).astype(np.uint8)
 
 
 def plot_mask_overlay(
@@ -68,11 +27,13 @@ def plot_mask_overlay(
     masks,
     *,
     class_names: Sequence[str] | None = None,
-    alpha: float = 0.45,
+    thickness_px: int | None = None,
+    fill_alpha: float = 0.0,
     colors: Sequence[Sequence[int]] = MASK_COLORS,
     title: str | None = None,
 ) -> go.Figure:
-    """The colour image with the class masks blended in, plus a legend entry per class.
+    """The colour image with the class masks outlined (:func:`sunkit.plots.overlay_masks`), plus a
+    legend entry per class.
 
     Parameters
     ----------
@@ -80,8 +41,9 @@ def plot_mask_overlay(
     masks : array_like, shape (C, H, W), bool
     class_names : sequence of str, optional, keyword-only
         Default ``disc_surface, disc_edge, class 2, ...``.
-    alpha, colors : keyword-only
-        As :func:`overlay_masks`.
+    thickness_px, fill_alpha, colors : keyword-only
+        As :func:`sunkit.plots.overlay_masks` (default: outlines only, disc surface cyan, disc edge
+        magenta).
     title : str, optional, keyword-only
 
     Returns
@@ -93,7 +55,7 @@ def plot_mask_overlay(
     mk = np.asarray(masks, dtype=bool)
     if mk.ndim == 2:
         mk = mk[None]
-    blended = overlay_masks(color, mk, alpha=alpha, colors=colors)
+    blended = overlay_masks(color, mk, thickness_px=thickness_px, fill_alpha=fill_alpha, colors=colors)
     names = list(class_names) if class_names is not None else [
         _DEFAULT_NAMES[k] if k < len(_DEFAULT_NAMES) else f"class {k}" for k in range(mk.shape[0])
     ]
@@ -110,8 +72,9 @@ def plot_mask_overlay(
     h, w = blended.shape[:2]
     fig.update_layout(
         title=title or "segmentation overlay", template="plotly_white",
-        xaxis={"showgrid": False, "range": [-0.5, w - 0.5], "title": {"text": "u (px)"}},
-        yaxis={"showgrid": False, "range": [h - 0.5, -0.5], "scaleanchor": "x", "title": {"text": "v (px)"}},
+        xaxis={"showgrid": False, "range": [-0.5, w - 0.5], "title": {"text": "u (px)"}, "constrain": "domain"},
+        yaxis={"showgrid": False, "range": [h - 0.5, -0.5], "scaleanchor": "x", "title": {"text": "v (px)"},
+               "constrain": "domain"},
         legend={"orientation": "h"}, margin={"l": 10, "r": 10, "b": 10, "t": 50},
     )
     return fig
@@ -153,8 +116,9 @@ def plot_depth(depth_mm, *, title: str | None = None, zmax_mm: float | None = No
     ))
     fig.update_layout(
         title=title or f"depth ({int(valid.sum())} of {h * w} pixels measured)", template="plotly_white",
-        xaxis={"range": [-0.5, w - 0.5], "title": {"text": "u (px)"}, "showgrid": False},
-        yaxis={"range": [h - 0.5, -0.5], "scaleanchor": "x", "title": {"text": "v (px)"}, "showgrid": False},
+        xaxis={"range": [-0.5, w - 0.5], "title": {"text": "u (px)"}, "showgrid": False, "constrain": "domain"},
+        yaxis={"range": [h - 0.5, -0.5], "scaleanchor": "x", "title": {"text": "v (px)"}, "showgrid": False,
+               "constrain": "domain"},
         margin={"l": 10, "r": 10, "b": 10, "t": 50},
     )
     return fig

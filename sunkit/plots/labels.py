@@ -8,14 +8,14 @@ import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
 from sunkit.io import read_labels
+from sunkit.plots.overlays import MASK_COLORS
 
 __all__ = ["overlay_labels", "plot_capture_preview"]
 
-_CLASS_RGB = {0: (255, 60, 200), 1: (0, 220, 255)}
 
-
-def overlay_labels(color: np.ndarray, instances: list, *, alpha: float = 0.45) -> np.ndarray:
-    """Label polygons filled into a colour image (class 0 magenta, 1 cyan) and outlined.
+def overlay_labels(color: np.ndarray, instances: list, *, fill_alpha: float = 0.2) -> np.ndarray:
+    """Label polygons outlined on a colour image (class 0 cyan, 1 magenta, as
+    :func:`sunkit.plots.overlay_masks`), with a light tint inside.
 
     Parameters
     ----------
@@ -23,24 +23,27 @@ def overlay_labels(color: np.ndarray, instances: list, *, alpha: float = 0.45) -
         RGB image.
     instances : list of LabelInstance
         The polygons (normalised image coordinates) and their classes.
-    alpha : float in [0, 1], keyword-only
-        Opacity of the fill.
+    fill_alpha : float in [0, 1], keyword-only
+        Opacity of the tint inside the polygons (0: outlines only).
 
     Returns
     -------
     (H, W, 3) uint8
-        A blended copy of ``color``.
+        A copy of ``color`` with the polygons drawn.
     """
     h, w = color.shape[:2]
     out = color.copy()
+    t = max(1, int(round(max(h, w) / 320)))
     for cls in sorted({int(i.cls) for i in instances}):
         polys = [np.rint(i.pixels(h, w) - 0.5).astype(np.int32) for i in instances if int(i.cls) == cls]
-        fill = np.zeros((h, w), np.uint8)
-        cv2.fillPoly(fill, polys, 1)
-        c = np.array(_CLASS_RGB.get(cls, (255, 255, 0)), np.float64)
-        m = fill.astype(bool)
-        out[m] = np.clip((1 - alpha) * out[m] + alpha * c, 0, 255).astype(np.uint8)
-        cv2.polylines(out, polys, True, tuple(int(x) for x in c), 1)
+        c = np.array(MASK_COLORS[cls % len(MASK_COLORS)], np.float64)
+        if fill_alpha > 0:
+            fill = np.zeros((h, w), np.uint8)
+            cv2.fillPoly(fill, polys, 1)
+            m = fill.astype(bool)
+            out[m] = np.clip((1 - fill_alpha) * out[m] + fill_alpha * c, 0, 255).astype(np.uint8)
+        cv2.polylines(out, polys, True, (20, 20, 20), t + 2, lineType=cv2.LINE_AA)
+        cv2.polylines(out, polys, True, tuple(int(x) for x in c), t, lineType=cv2.LINE_AA)
     return out
 
 
@@ -53,6 +56,7 @@ def plot_capture_preview(capture, labels=None, *, title: str | None = None) -> g
         colour (H, W, 3) uint8, depth (H, W) uint16.
     labels : list of LabelInstance, str, Path or None
         Label instances, or a YOLO-seg file to read; None shows the colour image again.
+        Outlined by :func:`overlay_labels`.
     title : str or None, keyword-only
         Figure title (default: the capture's plant id and view).
 
@@ -65,7 +69,7 @@ def plot_capture_preview(capture, labels=None, *, title: str | None = None) -> g
     depth_mm = capture.depth_mm()
     z = np.where(depth_mm > 0, depth_mm, np.nan)
     over = overlay_labels(capture.color, labels or [])
-    fig = make_subplots(rows=1, cols=3, subplot_titles=("colour", "depth (mm)", "labels: disc_surface / disc_edge"),
+    fig = make_subplots(rows=1, cols=3, subplot_titles=("colour", "depth (mm)", "labels: disc_surface (cyan) / disc_edge (magenta)"),
                         horizontal_spacing=0.03)
     fig.add_trace(go.Image(z=capture.color), row=1, col=1)
     fig.add_trace(go.Heatmap(z=z, colorscale="Viridis", colorbar={"title": "mm", "len": 0.8}), row=1, col=2)
