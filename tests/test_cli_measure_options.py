@@ -83,3 +83,36 @@ def test_measure_writes_the_run_report_and_clouds(dataset, tmp_path):  # noqa: F
     assert runner.invoke(app, ["measure", str(dataset), "--out", str(none), "--masks", "labels", "--quiet",
                                "--no-report"]).exit_code == 0
     assert not (none / "report.html").exists() and not (none / "clouds").exists()
+
+
+def test_evaluate_takes_intervals_and_truth(monkeypatch, tmp_path):
+    import pandas as pd
+
+    import sunkit.evaluation as evaluation
+    from sunkit.stats.intervals import parse_intervals
+
+    seen = {}
+
+    def fake(plants, measurements, out, **kw):
+        seen.update(kw)
+        return pd.DataFrame({"trait": ["diameter"], "interval": ["overall"], "n": [5], "r2": [0.9], "mae": [1.0],
+                             "rmse": [1.2], "mape": [0.5]})
+
+    monkeypatch.setattr(evaluation, "evaluate_run", fake)
+    res = runner.invoke(app, ["evaluate", "p.csv", "m.csv", "--out", str(tmp_path), "--intervals",
+                              "diameter=150,200;thickness=", "--truth", "t.csv"])
+    assert res.exit_code == 0, res.output
+    assert seen["intervals"] == parse_intervals("diameter=150,200;thickness=") and str(seen["truth_csv"]) == "t.csv"
+    res = runner.invoke(app, ["evaluate", "p.csv", "m.csv", "--out", str(tmp_path), "--intervals", "diameter=a"])
+    assert res.exit_code == 2 and "must be numbers" in res.output
+
+
+def test_measure_summary_counts_withheld_thicknesses(monkeypatch, tmp_path):
+    import pandas as pd
+
+    views = pd.DataFrame({"view": ["front", "side", "side"], "status": ["ok", "ok", "failed"],
+                          "thickness_mm": [float("nan"), float("nan"), float("nan")]})
+    monkeypatch.setattr(batch, "run_measure", lambda *a, **k: (views, pd.DataFrame()))
+    res = runner.invoke(app, ["measure", "s.csv", "--out", str(tmp_path), "--masks", "labels"])
+    assert res.exit_code == 0
+    assert "(1 failed, 1 side views without a thickness (withheld: see flags))" in res.output

@@ -78,7 +78,12 @@ def measure(
 
         write_run_report(out)
     failed = int((views["status"] != "ok").sum()) if len(views) else 0
-    typer.echo(f"measured {len(views)} captures ({failed} failed), {len(plants)} plants -> {out}")
+    withheld = 0
+    if len(views) and "thickness_mm" in views and "view" in views:  # side views measured without a thickness
+        side_ok = (views["view"] == "side") & (views["status"] == "ok")
+        withheld = int((side_ok & views["thickness_mm"].isna()).sum())
+    extra = f", {withheld} side views without a thickness (withheld: see flags)" if withheld else ""
+    typer.echo(f"measured {len(views)} captures ({failed} failed{extra}), {len(plants)} plants -> {out}")
     if failed == len(views):  # nothing succeeded: the tables are written, the exit status says so
         typer.echo(f"sunkit: error: no capture of {samples_csv} could be measured (see {out}/views.csv)", err=True)
         raise typer.Exit(1)
@@ -107,11 +112,18 @@ def evaluate(
     plants_csv: Annotated[Path, typer.Argument(help="plants.csv written by `sunkit measure`.")],
     measurements_csv: Annotated[Path, typer.Argument(help="Reference measurements.csv.")],
     out: Annotated[Path, typer.Option("--out", help="Output folder (metrics.csv, report.html).")],
+    intervals: Annotated[str | None, typer.Option(
+        "--intervals", help="Size intervals, mm: 'diameter=170,220;thickness=28,40' (edges per trait; "
+        "'trait=' for none). Default: diameter 170, 220; thickness 28, 40.")] = None,
+    truth: Annotated[Path | None, typer.Option(
+        "--truth", help="Exact values (truth.csv of synthetic data) to compare with as well.")] = None,
 ) -> None:
     """Agreement of measured and reference values: overall and per size interval."""
     from sunkit.evaluation import evaluate_run, format_summary
+    from sunkit.stats.intervals import parse_intervals
 
-    metrics = evaluate_run(plants_csv, measurements_csv, out)
+    metrics = evaluate_run(plants_csv, measurements_csv, out, truth_csv=truth,
+                           intervals=parse_intervals(intervals) if intervals is not None else None)
     for line in format_summary(metrics):
         typer.echo(line)
     typer.echo(f"wrote {Path(out) / 'metrics.csv'} and {Path(out) / 'report.html'}")
