@@ -13,6 +13,7 @@ import dataclasses
 import json
 import logging
 import os
+import threading
 import traceback
 from typing import Any
 
@@ -50,7 +51,8 @@ DEFAULT_MASKS = "model"
 DOCUMENTED_ERRORS = (SunkitError, OSError, ValueError)
 """Exceptions that mean bad input (the row fails with the exception's name), not a bug."""
 
-_PREDICTORS: dict[tuple, Any] = {}  # (weights, predictor settings, device) -> predictor, one per process
+_PREDICTORS: dict[tuple, Any] = {}  # (weights, predictor settings, device, threads) -> predictor, one per process
+_PREDICTORS_LOCK = threading.Lock()  # the pipeline's threads ask for it at once: load it once
 
 
 def masks_from_labels(labels_path: str | os.PathLike[str], height: int, width: int) -> np.ndarray:
@@ -95,10 +97,10 @@ def _predictor(weights: str | None, predict: PredictConfig | None = None, device
 
     with intra_op_threads(None) as threads:  # an ONNX Runtime session keeps the threads it was made with
         key = (str(weights), None if predict is None else repr(predict), device, threads)
-    if key not in _PREDICTORS:
-
-        _PREDICTORS[key] = load_predictor(weights, predict, device=device)
-    return _PREDICTORS[key]
+    with _PREDICTORS_LOCK:
+        if key not in _PREDICTORS:
+            _PREDICTORS[key] = load_predictor(weights, predict, device=device)
+        return _PREDICTORS[key]
 
 
 def measure_capture(
