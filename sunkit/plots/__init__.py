@@ -54,6 +54,7 @@ from sunkit.plots.overlays import (
     write_overlays,
 )
 from sunkit.plots.qc import ViewThumbnail, read_run_provenance, run_thumbnails
+from sunkit.plots.uncertainty import plot_uncertainty
 
 __all__ = [
     "MEASURED_COLOR",
@@ -96,4 +97,5 @@ __all__ = [
     "ViewThumbnail",
     "read_run_provenance",
     "run_thumbnails",
+    "plot_uncertainty",
 ]
