@@ -51,6 +51,7 @@ _KEY = ("plant_id", "view", "frame")
 _COLUMNS = (*REQUIRED_SAMPLE_COLUMNS, "labels", "split", "frame", "recording")
 _POLL_MS = 50
 _STALL_MS = 20000  # a playing recording that delivers nothing for this long is broken
+_PASSES = 4  # a busy machine's syncer may pair a picked colour frame with no depth frame: play it again
 
 
 @dataclass(frozen=True)
@@ -317,32 +318,36 @@ def import_realsense(recording: str | Path, out_dir: str | Path, *, plant_id: st
     _check_names(manifest, {f"{stem}_color.png": (plant_id, view, str(k)) for k, stem in stems.items()}, csv)
     (out / "captures").mkdir(parents=True, exist_ok=True)
     align, rows, maps = rs.align(rs.stream.color), {}, None
-    with _Playback(rs, path) as pb:  # pass 2: align and write the picked ones
-        color_profile, depth_scale = _streams(rs, pb)
-        ci = color_profile.get_intrinsics()
-        maps = _undistort_maps(rs, ci)
-        intr = Intrinsics(width=ci.width, height=ci.height, fx=_f32(ci.fx), fy=_f32(ci.fy), cx=_f32(ci.ppx),
-                          cy=_f32(ci.ppy), depth_scale=_f32(depth_scale))
-        for fs in pb.framesets():
-            number = fs.get_color_frame().get_frame_number()
-            if number not in picks or number in rows:
-                continue
-            aligned = align.process(fs)
-            color = _rgb(aligned.get_color_frame(), rs, path)
-            depth = np.asanyarray(aligned.get_depth_frame().get_data()).copy()
-            if maps is not None:
-                color = cv2.remap(color, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-                depth = cv2.remap(depth, *maps, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT)
-            stem = stems[number]
-            cap = Capture(color, depth, intr, plant_id=plant_id, view=view, source=f"{path}, frame {number}")
-            write_capture(cap, out / f"{stem}_color.png", out / f"{stem}_depth.png", out / f"{stem}_intrinsics.json")
-            rows[number] = {"plant_id": plant_id, "view": view, "color": f"{stem}_color.png",
-                            "depth": f"{stem}_depth.png", "intrinsics": f"{stem}_intrinsics.json", "labels": "",
-                            "split": split, "frame": str(number), "recording": path.name}
+    for _ in range(_PASSES):  # pass 2 (and more): align and write the picked ones
+        with _Playback(rs, path) as pb:
+            color_profile, depth_scale = _streams(rs, pb)
+            ci = color_profile.get_intrinsics()
+            maps = _undistort_maps(rs, ci)
+            intr = Intrinsics(width=ci.width, height=ci.height, fx=_f32(ci.fx), fy=_f32(ci.fy), cx=_f32(ci.ppx),
+                              cy=_f32(ci.ppy), depth_scale=_f32(depth_scale))
+            for fs in pb.framesets():
+                number = fs.get_color_frame().get_frame_number()
+                if number not in picks or number in rows:
+                    continue
+                aligned = align.process(fs)
+                color = _rgb(aligned.get_color_frame(), rs, path)
+                depth = np.asanyarray(aligned.get_depth_frame().get_data()).copy()
+                if maps is not None:
+                    color = cv2.remap(color, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+                    depth = cv2.remap(depth, *maps, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT)
+                stem = stems[number]
+                cap = Capture(color, depth, intr, plant_id=plant_id, view=view, source=f"{path}, frame {number}")
+                write_capture(cap, out / f"{stem}_color.png", out / f"{stem}_depth.png",
+                              out / f"{stem}_intrinsics.json")
+                rows[number] = {"plant_id": plant_id, "view": view, "color": f"{stem}_color.png",
+                                "depth": f"{stem}_depth.png", "intrinsics": f"{stem}_intrinsics.json", "labels": "",
+                                "split": split, "frame": str(number), "recording": path.name}
+        if all(k in rows for k in picks):
+            break
     lost = [k for k in picks if k not in rows]
     if lost:
-        raise CaptureError(f"{path}: frame(s) {', '.join(map(str, lost))} were not delivered again on the second "
-                           "pass of the playback")
+        raise CaptureError(f"{path}: frame(s) {', '.join(map(str, lost))} were not delivered with a depth frame "
+                           f"again in {_PASSES} passes of the playback")
     table, replaced = _merge_rows(manifest, [rows[k] for k in picks])
     tmp = csv.with_name(f".{csv.name}.tmp")
     table.to_csv(tmp, index=False, lineterminator="\n")
