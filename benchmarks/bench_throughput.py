@@ -80,10 +80,7 @@ def _sunkit_run(manifest: Path, out: Path, workers: int) -> tuple[float, float]:
     cmd = [sys.executable, "-c", _WRAP, str(rss_file), "measure", str(manifest), "--out", str(out), "--masks", "model",
            "--workers", str(workers), "--quiet"]
     t = time.perf_counter()
-    try:
-        subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL)
-    except SystemExit:
-        pass
+    subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL)
     return time.perf_counter() - t, float(rss_file.read_text())
 
 

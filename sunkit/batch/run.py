@@ -269,8 +269,9 @@ def run_measure(
     if resume:
         logger.info("resume: %d of %d captures already measured", reused, len(manifest))
 
-    with _pipeline_limits(threads if tasks and workers == 1 and not scheduler else 0, masks):
-        if threads and tasks and workers == 1 and not scheduler:
+    pipelined = bool(threads and tasks and workers == 1 and not scheduler)
+    with _pipeline_limits(threads if pipelined else 0, masks):
+        if pipelined:
             results = run_pipelined(prepare_task, finish_task, tasks, threads=int(threads), ahead=2 * int(threads))
         else:
             results = run_tasks(measure_task, tasks, workers=int(workers), scheduler=scheduler,
