@@ -183,3 +183,33 @@ def test_loss_skip_empty_masks_keeps_visible_masks():
     _, a = ref(_fake_preds(2, 2), _one_box_batch())
     _, b = skip(_fake_preds(2, 2), _one_box_batch())
     assert torch.allclose(a, b)
+
+
+def test_boundary_pixels_one_pixel_either_side_of_the_outline():
+    from sunkit.seg.loss import boundary_pixels
+
+    m = torch.zeros(1, 9, 9)
+    m[0, 2:7, 2:7] = 1.0  # a 5 x 5 square
+    b = boundary_pixels(m)[0]
+    # the ring just outside (7 x 7 outline) and just inside (5 x 5 outline) the square
+    assert b[1:8, 1:8].sum() == 7 * 7 - 3 * 3
+    assert b[4, 4] == 0 and b[0, 0] == 0
+    full = boundary_pixels(torch.ones(1, 5, 5))
+    assert full.sum() == 0  # a mask that fills the frame has no outline
+
+
+def test_loss_boundary_weight_zero_is_the_plain_loss_and_weighting_changes_only_the_mask_term():
+    plain = SegmentationLoss(num_classes=2, strides=[8, 16, 32])
+    zero = SegmentationLoss(num_classes=2, strides=[8, 16, 32], mask_boundary_weight=0.0)
+    weighted = SegmentationLoss(num_classes=2, strides=[8, 16, 32], mask_boundary_weight=4.0)
+    _, a = plain(_fake_preds(2, 2), _one_box_batch())
+    _, b = zero(_fake_preds(2, 2), _one_box_batch())
+    _, c = weighted(_fake_preds(2, 2), _one_box_batch())
+    assert torch.equal(a, b)
+    assert torch.allclose(a[[0, 2, 3]], c[[0, 2, 3]])
+    assert torch.isfinite(c).all() and c[1] > 0 and not torch.isclose(a[1], c[1])
+
+
+def test_loss_boundary_weight_rejects_negative():
+    with pytest.raises(ValueError, match="mask_boundary_weight"):
+        SegmentationLoss(num_classes=2, strides=[8, 16, 32], mask_boundary_weight=-1.0)

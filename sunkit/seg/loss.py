@@ -20,7 +20,7 @@ from sunkit.seg.assigner import TaskAlignedAssigner
 from sunkit.seg.boxes import bbox_iou, xywh2xyxy, xyxy2xywh
 from sunkit.seg.head import bbox2dist, dist2bbox, make_anchors
 
-__all__ = ["SegmentationLoss", "crop_mask", "LOSS_NAMES"]
+__all__ = ["SegmentationLoss", "boundary_pixels", "crop_mask", "LOSS_NAMES"]
 
 LOSS_NAMES = ("box_loss", "seg_loss", "cls_loss", "dfl_loss")
 
@@ -48,6 +48,27 @@ def crop_mask(masks: torch.Tensor, boxes: torch.Tensor) -> torch.Tensor:
     return masks * keep
 
 
+def boundary_pixels(masks: torch.Tensor) -> torch.Tensor:
+    """The pixels on a binary mask's outline, one pixel either side of it.
+
+    Parameters
+    ----------
+    masks : (N, H, W) float
+        Binary (0/1) maps.
+
+    Returns
+    -------
+    (N, H, W) float
+        1 where a pixel's 3 x 3 neighbourhood holds both 1 and 0 (the dilation minus the erosion),
+        else 0. Pixels beyond the frame are ignored: a mask that runs off the frame has no outline
+        along the frame's edge.
+    """
+    m = masks[:, None]
+    dilated = F.max_pool2d(m, 3, stride=1, padding=1)
+    eroded = -F.max_pool2d(-m, 3, stride=1, padding=1)
+    return (dilated - eroded)[:, 0]
+
+
 class SegmentationLoss:
     """Loss of the segmentation head.
 
@@ -66,6 +87,13 @@ class SegmentationLoss:
     skip_empty_masks : bool
         Leave positives whose ground-truth mask is empty at prototype resolution out of the mask
         loss (off: the reference behaviour). Thin rims seen edge-on vanish at 1/4 resolution.
+    mask_boundary_weight : float
+        Extra weight of the mask pixels on the ground-truth boundary (the pixels whose 3 x 3
+        neighbourhood at prototype resolution holds both mask and background: one pixel either side
+        of the outline). 0 (the reference) is the plain box-averaged BCE; ``w > 0`` weights those
+        pixels ``1 + w`` and each positive's loss becomes the weighted mean over its box, so that
+        the loss keeps its scale. A rim band a few prototype pixels tall is mostly boundary: this
+        is the objective closer to the band's axial extent (see :meth:`_mask_loss`).
     """
 
     def __init__(
@@ -81,6 +109,7 @@ class SegmentationLoss:
         alpha: float = 0.5,
         beta: float = 6.0,
         skip_empty_masks: bool = False,
+        mask_boundary_weight: float = 0.0,
     ):
         self.num_classes = int(num_classes)
         self.strides = [float(s) for s in strides]
@@ -89,6 +118,9 @@ class SegmentationLoss:
         self.assigner = TaskAlignedAssigner(self.num_classes, topk=topk, alpha=alpha, beta=beta)
         self.bce = nn.BCEWithLogitsLoss(reduction="none")
         self.skip_empty_masks = bool(skip_empty_masks)
+        self.mask_boundary_weight = float(mask_boundary_weight)
+        if not self.mask_boundary_weight >= 0.0:
+            raise ValueError(f"mask_boundary_weight must be >= 0, got {mask_boundary_weight!r}")
 
     @classmethod
     def from_model(cls, model: nn.Module, **kwargs) -> SegmentationLoss:
@@ -226,7 +258,9 @@ class SegmentationLoss:
         """Per-positive BCE of ``coeff . proto`` against the assigned instance, inside its box.
 
         Each positive's pixel loss is averaged over the whole map and divided by its box's normalised
-        area; the result is summed and divided by the number of positives.
+        area; the result is summed and divided by the number of positives. With
+        ``mask_boundary_weight`` ``w > 0`` a positive's loss is instead the mean over its box with
+        weight ``1 + w`` on the boundary pixels of its ground truth (:func:`boundary_pixels`).
         """
         _, _, mh, mw = proto.shape
         if masks.shape[-2:] != (mh, mw):
@@ -244,7 +278,12 @@ class SegmentationLoss:
             gt = (masks[i][None] == inst.view(-1, 1, 1).to(masks.dtype)).float()  # [n, mh, mw]
             logits = torch.einsum("nk,khw->nhw", pred_coeffs[i][fg], proto[i])
             pix = F.binary_cross_entropy_with_logits(logits, gt, reduction="none")
-            per = crop_mask(pix, boxes_map[i][fg]).mean((1, 2)) / area_norm[i][fg].clamp(min=1e-9)
+            if self.mask_boundary_weight > 0.0:
+                w = 1.0 + self.mask_boundary_weight * boundary_pixels(gt)
+                inside = crop_mask(torch.ones_like(gt), boxes_map[i][fg])
+                per = (pix * w * inside).sum((1, 2)) / (w * inside).sum((1, 2)).clamp(min=1.0)
+            else:
+                per = crop_mask(pix, boxes_map[i][fg]).mean((1, 2)) / area_norm[i][fg].clamp(min=1e-9)
             if self.skip_empty_masks:
                 # a thin instance (a rim seen almost edge-on) can vanish from the 1/4-resolution
                 # target; training its coefficients towards an empty mask teaches "predict nothing"

@@ -134,6 +134,9 @@ class TrainConfig:
     skip_empty_masks : bool
         Leave positives whose mask vanishes at prototype resolution out of the mask loss
         (see :class:`sunkit.seg.loss.SegmentationLoss`).
+    mask_boundary_weight : float
+        Extra weight of the ground truth's boundary pixels in the mask loss (0: the plain loss;
+        see :class:`sunkit.seg.loss.SegmentationLoss`).
 
     Notes
     -----
@@ -181,6 +184,7 @@ class TrainConfig:
     init_weights: str | None = None
     init_classes: tuple[int, ...] | None = None
     skip_empty_masks: bool = False
+    mask_boundary_weight: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("classes", "init_classes"):
