@@ -25,7 +25,8 @@ def test_resample_logits_linear_function_exact():
     y_orig = (4 * (ii + 0.5) - pad[1]) / ratio[1]
     x_line, y_line = 33.3, 21.7
     logits = torch.tensor(np.stack([x_line - x_orig, y_line - y_orig]), dtype=torch.float64)
-    out = resample_logits(logits, ratio, pad, (h0, w0)).numpy()
+    out = resample_logits(logits, ratio, pad, (h0, w0))
+    assert isinstance(out, np.ndarray) and out.dtype == np.float64
     cx = np.arange(w0) + 0.5
     cy = np.arange(h0) + 0.5
     np.testing.assert_array_equal(out[0] > 0, np.broadcast_to(cx < x_line, (h0, w0)))
@@ -39,7 +40,11 @@ def test_masks_in_boxes_equals_full_resample_then_crop():
     logits = torch.randn(3, 16, 16, generator=g, dtype=torch.float64)
     boxes = torch.tensor([[3.2, 4.7, 40.1, 30.5], [0.0, 0.0, 70.0, 50.0], [60.0, 45.0, 61.0, 45.2]], dtype=torch.float64)
     full = crop_to_boxes(resample_logits(logits, ratio, pad, (50, 70)), boxes) > 0
-    np.testing.assert_array_equal(masks_in_boxes(logits, boxes, ratio, pad, (50, 70)), full.numpy())
+    np.testing.assert_array_equal(masks_in_boxes(logits, boxes, ratio, pad, (50, 70)), full)
+    # a tensor in, a tensor out (training's validation)
+    as_tensor = crop_to_boxes(torch.from_numpy(resample_logits(logits, ratio, pad, (50, 70))), boxes)
+    assert isinstance(as_tensor, torch.Tensor)
+    np.testing.assert_array_equal(as_tensor.numpy() > 0, full)
 
 
 def test_masks_in_boxes_thresholds_and_soft_probabilities_agree():
@@ -47,7 +52,7 @@ def test_masks_in_boxes_thresholds_and_soft_probabilities_agree():
     _, ratio, pad = letterbox(np.zeros((50, 70, 3), np.uint8), (64, 64))
     logits = torch.randn(3, 16, 16, generator=g, dtype=torch.float64)
     boxes = torch.tensor([[3.2, 4.7, 40.1, 30.5], [0.0, 0.0, 70.0, 50.0], [60.0, 45.0, 61.0, 45.2]], dtype=torch.float64)
-    prob = torch.sigmoid(resample_logits(logits, ratio, pad, (50, 70)))
+    prob = torch.sigmoid(torch.from_numpy(resample_logits(logits, ratio, pad, (50, 70))))
     thr = np.array([0.3, 0.7, 0.5])
     full = crop_to_boxes((prob > torch.tensor(thr)[:, None, None]).double(), boxes) > 0
     bm = soft_masks_in_boxes(logits, boxes, ratio, pad, (50, 70), thresholds=thr, soft=[0, 1, 2])

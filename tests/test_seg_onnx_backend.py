@@ -1,6 +1,9 @@
 """sunkit.seg.onnx_backend: the ONNX Runtime backend computes the torch model's outputs, any batch and
 size, and exports a weights file once."""
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 import torch
@@ -38,10 +41,11 @@ def test_onnx_model_matches_torch_at_any_batch_and_size(model, weights_file, tmp
     for shape in [(1, 3, 64, 64), (2, 3, 64, 96), (1, 3, 96, 64)]:
         x = torch.rand(shape)
         ref = model(x)
-        got = fast(x)
+        got = fast(x.numpy())  # arrays in, arrays out: the predictor's ONNX path has no torch
+        assert all(isinstance(t, np.ndarray) and t.dtype == np.float32 for t in got)
         assert [tuple(t.shape) for t in got] == [tuple(t.shape) for t in ref]
-        np.testing.assert_allclose(got[0].numpy(), ref[0].numpy(), atol=2e-3, rtol=1e-4)  # boxes in px
-        np.testing.assert_allclose(got[1].numpy(), ref[1].numpy(), atol=1e-4)
+        np.testing.assert_allclose(got[0], ref[0].numpy(), atol=2e-3, rtol=1e-4)  # boxes in px
+        np.testing.assert_allclose(got[1], ref[1].numpy(), atol=1e-4)
 
 
 def test_the_export_is_cached_by_the_weights_hash(model, weights_file, tmp_path, monkeypatch):
@@ -73,3 +77,38 @@ def test_onnx_backend_is_cpu_only_and_the_config_checks_the_name(model, weights_
     bad.write_bytes(b"not a graph")
     with pytest.raises(ModelError, match="bad.onnx"):
         ob.OnnxSegModel(bad)
+
+
+def test_the_settings_stored_beside_the_export_load_it_without_the_weights(model, weights_file, tmp_path, monkeypatch):
+    monkeypatch.setenv("SUNKIT_ONNX_CACHE", str(tmp_path / "cache"))
+    assert ob.cached_onnx_model(weights_file) is None  # nothing cached yet
+    ob.onnx_model_for(weights_file, model)  # no settings given: the export alone is not enough
+    assert ob.cached_onnx_model(weights_file) is None
+    info = {"imgsz": 320, "classes": [1], "zoom": False}
+    ob.onnx_model_for(weights_file, model, info=info)
+    got, stored = ob.cached_onnx_model(weights_file, threads=1)
+    assert isinstance(got, ob.OnnxSegModel) and got.threads == 1
+    assert {k: stored[k] for k in info} == info and stored["format"] == ob.EXPORT_FORMAT
+    json_file = got.path.with_suffix(".json")
+    json_file.write_text("{not json")
+    assert ob.cached_onnx_model(weights_file) is None  # an unreadable settings file: export again
+
+
+def test_a_cached_onnx_predictor_loads_and_predicts_without_torch(tmp_path, monkeypatch):
+    """In a fresh process, with the shipped weights' export cached: load_predictor(backend="onnx") and a
+    prediction never import torch (the start-up of a run)."""
+    from sunkit.seg.predict import load_predictor
+
+    monkeypatch.setenv("SUNKIT_ONNX_CACHE", str(tmp_path / "cache"))
+    load_predictor(config=PredictConfig(backend="onnx"))  # exports both shipped models, with torch
+    code = (
+        "import sys, numpy as np\n"
+        "from sunkit.seg.predict import load_predictor\n"
+        "from sunkit.seg.predict_config import PredictConfig\n"
+        "p = load_predictor(config=PredictConfig(backend='onnx'))\n"
+        "p.predict(np.full((240, 320, 3), 90, np.uint8), view='side')\n"
+        "assert p.edge is not None\n"
+        "print('torch' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False", out.stderr

@@ -11,8 +11,12 @@ from __future__ import annotations
 
 import math
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import torch
+
+if TYPE_CHECKING:  # the conversions work on arrays without torch; the IoUs are the loss's (torch)
+    import torch
 
 __all__ = ["xywh2xyxy", "xyxy2xywh", "bbox_iou", "box_area"]
 
@@ -29,7 +33,7 @@ def xywh2xyxy(x: torch.Tensor | np.ndarray) -> torch.Tensor | np.ndarray:
     -------
     (..., 4) same type and dtype as ``x``: ``x1, y1, x2, y2``.
     """
-    y = x.clone() if isinstance(x, torch.Tensor) else np.array(x, copy=True)
+    y = x.clone() if hasattr(x, "clone") else np.array(x, copy=True)
     half_w, half_h = x[..., 2] / 2, x[..., 3] / 2
     y[..., 0] = x[..., 0] - half_w
     y[..., 1] = x[..., 1] - half_h
@@ -50,7 +54,7 @@ def xyxy2xywh(x: torch.Tensor | np.ndarray) -> torch.Tensor | np.ndarray:
     -------
     (..., 4) same type and dtype as ``x``: ``cx, cy, w, h``.
     """
-    y = x.clone() if isinstance(x, torch.Tensor) else np.array(x, copy=True)
+    y = x.clone() if hasattr(x, "clone") else np.array(x, copy=True)
     y[..., 0] = (x[..., 0] + x[..., 2]) / 2
     y[..., 1] = (x[..., 1] + x[..., 3]) / 2
     y[..., 2] = x[..., 2] - x[..., 0]
@@ -94,6 +98,8 @@ def bbox_iou(
     (...) tensor
         IoU in [0, 1], or CIoU in [-1.5, 1].
     """
+    import torch
+
     if xywh:
         box1, box2 = xywh2xyxy(box1), xywh2xyxy(box2)
     b1_x1, b1_y1, b1_x2, b1_y2 = box1.unbind(-1)

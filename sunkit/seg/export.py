@@ -8,6 +8,7 @@ sigmoid scores, mask coefficients) and ``proto`` ``[1, 32, imgsz/4, imgsz/4]``.
 from __future__ import annotations
 
 import copy
+import inspect
 import logging
 import warnings
 from dataclasses import asdict, dataclass
@@ -19,7 +20,7 @@ from torch import nn
 
 from sunkit.errors import DataFileError, ValidationError
 
-__all__ = ["MIN_OPSET", "OnnxParity", "export_onnx", "check_onnx_parity"]
+__all__ = ["MIN_OPSET", "DecodedOutputs", "OnnxParity", "export_onnx", "check_onnx_parity"]
 
 log = logging.getLogger(__name__)
 
@@ -27,15 +28,18 @@ log = logging.getLogger(__name__)
 MIN_OPSET = 17
 
 
-class _Decoded(nn.Module):
-    """Wrapper whose forward always returns the decoded (eval) outputs ``(preds, proto)``."""
+class DecodedOutputs(nn.Module):
+    """Wrapper whose forward always returns the decoded (eval) outputs ``(preds, proto)``: the model's
+    ``forward(images, raw=False)`` when it takes ``raw`` (a :class:`~sunkit.seg.model.SegModel`),
+    else its plain forward (an ensemble decodes always)."""
 
     def __init__(self, model: nn.Module) -> None:
         super().__init__()
         self.model = model
+        self._raw_kw = "raw" in inspect.signature(model.forward).parameters
 
     def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        return self.model(images, raw=False)
+        return self.model(images, raw=False) if self._raw_kw else self.model(images)
 
 
 def export_onnx(
@@ -80,7 +84,7 @@ def export_onnx(
     m = copy.deepcopy(model).float().cpu().eval()
     if fuse and hasattr(m, "fuse"):
         m.fuse()
-    wrapper = _Decoded(m).eval()
+    wrapper = DecodedOutputs(m).eval()
     x = torch.zeros(1, 3, imgsz, imgsz)
     with warnings.catch_warnings():
         # the exporter's own deprecation chatter (torch internals), not ours

@@ -7,6 +7,9 @@ interpolates bilinearly (the same as cropping the letterbox padding and upsampli
 :func:`masks_in_boxes` does the same only inside each detection box and thresholds the probability;
 :func:`soft_masks_in_boxes` also returns the probabilities of chosen detections. :func:`paste_result`
 moves a result computed on a crop back into the whole image.
+
+The arithmetic is numpy, so the predictor needs no torch; torch tensors are accepted too (a tensor
+into :func:`crop_to_boxes` comes back as a tensor, for training's validation).
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import torch
+from scipy.special import expit
 
 from sunkit.seg.letterbox import content_window
 from sunkit.seg.result import BoxMasks, BoxProbability, SegResult
@@ -34,12 +37,12 @@ __all__ = [
 class _Taps:
     """Bilinear taps along one axis: output pixel ``i`` is ``(1 - w1[i]) * in[i0[i]] + w1[i] * in[i1[i]]``."""
 
-    i0: torch.Tensor  # (n_out,) int64
-    i1: torch.Tensor  # (n_out,) int64
-    w1: torch.Tensor  # (n_out,) float
+    i0: np.ndarray  # (n_out,) int64
+    i1: np.ndarray  # (n_out,) int64
+    w1: np.ndarray  # (n_out,) float
 
-    def to(self, device, dtype) -> _Taps:
-        return _Taps(self.i0.to(device), self.i1.to(device), self.w1.to(device, dtype))
+    def astype(self, dtype) -> _Taps:
+        return _Taps(self.i0, self.i1, self.w1.astype(dtype))
 
     def sub(self, start: int, stop: int) -> _Taps:
         """The taps of output pixels ``start .. stop - 1``."""
@@ -53,10 +56,10 @@ def _interp_taps(n_out: int, scale: float, offset: float, lo: int, hi: int) -> _
     pixel-edge units; the source is clamped to the centres of input cells ``lo .. hi - 1`` (what
     cropping the padding and upsampling with ``align_corners=False`` does at the borders).
     """
-    s = (torch.arange(n_out, dtype=torch.float64) + 0.5) * scale + offset - 0.5  # input pixel-centre units
-    s = s.clamp(lo, hi - 1)
-    i0 = s.floor().long().clamp(lo, hi - 1)
-    i1 = (i0 + 1).clamp(max=hi - 1)
+    s = (np.arange(n_out, dtype=np.float64) + 0.5) * scale + offset - 0.5  # input pixel-centre units
+    s = s.clip(lo, hi - 1)
+    i0 = np.floor(s).astype(np.int64).clip(lo, hi - 1)
+    i1 = (i0 + 1).clip(max=hi - 1)
     return _Taps(i0, i1, s - i0)
 
 
@@ -68,36 +71,42 @@ class _GridTaps:
     cols: _Taps
 
 
-def _taps(logits: torch.Tensor, ratio, pad, orig_shape, proto_stride: float) -> _GridTaps:
+def _array(x) -> np.ndarray:
+    """``x`` as a numpy array (a torch tensor is detached and copied to the CPU first)."""
+    if type(x).__module__.startswith("torch"):
+        x = x.detach().cpu().numpy()
+    return np.asarray(x)
+
+
+def _taps(logits: np.ndarray, ratio, pad, orig_shape, proto_stride: float) -> _GridTaps:
     _, hp, wp = logits.shape
     h0, w0 = int(orig_shape[0]), int(orig_shape[1])
     top, left, bottom, right = content_window(ratio, pad, (h0, w0), scale=1.0 / proto_stride)
     bottom, right = min(bottom, hp), min(right, wp)
     ty = _interp_taps(h0, ratio[1] / proto_stride, pad[1] / proto_stride, top, bottom)
     tx = _interp_taps(w0, ratio[0] / proto_stride, pad[0] / proto_stride, left, right)
-    dev, dt = logits.device, logits.dtype
-    return _GridTaps(ty.to(dev, dt), tx.to(dev, dt))
+    return _GridTaps(ty.astype(logits.dtype), tx.astype(logits.dtype))
 
 
-def _bilinear(grid: torch.Tensor, ty: _Taps, tx: _Taps) -> torch.Tensor:
+def _bilinear(grid: np.ndarray, ty: _Taps, tx: _Taps) -> np.ndarray:
     """Separable bilinear sampling of ``(..., h, w)`` with row taps ``ty`` and column taps ``tx``."""
     cols = grid[..., tx.i0] * (1 - tx.w1) + grid[..., tx.i1] * tx.w1  # [..., h, W']
     return cols[..., ty.i0, :] * (1 - ty.w1)[:, None] + cols[..., ty.i1, :] * ty.w1[:, None]  # [..., H', W']
 
 
 def resample_logits(
-    logits: torch.Tensor,
+    logits: np.ndarray,
     ratio: tuple[float, float],
     pad: tuple[float, float],
     orig_shape: tuple[int, int],
     *,
     proto_stride: float = 4.0,
-) -> torch.Tensor:
+) -> np.ndarray:
     """Resample prototype-grid mask logits to the original image (bilinear, exact letterbox inverse).
 
     Parameters
     ----------
-    logits : (N, h, w) float tensor
+    logits : (N, h, w) float array
         Mask logits on the prototype grid (1/4 of the letterboxed input).
     ratio, pad
         Letterbox geometry from :func:`sunkit.seg.letterbox.letterbox`.
@@ -108,18 +117,19 @@ def resample_logits(
 
     Returns
     -------
-    (N, H, W) float tensor
+    (N, H, W) float array, the dtype of ``logits``
         Logits at every original pixel centre. Sampling is clamped to the prototype cells that
         hold image content (the padding is cropped, as in the reference).
     """
+    logits = _array(logits)
     taps = _taps(logits, ratio, pad, orig_shape, proto_stride)
     return _bilinear(logits, taps.rows, taps.cols)
 
 
 
 def masks_in_boxes(
-    logits: torch.Tensor,
-    boxes: torch.Tensor,
+    logits: np.ndarray,
+    boxes: np.ndarray,
     ratio: tuple[float, float],
     pad: tuple[float, float],
     orig_shape: tuple[int, int],
@@ -138,9 +148,9 @@ def masks_in_boxes(
 
     Parameters
     ----------
-    logits : (N, h, w) float tensor
+    logits : (N, h, w) float array
         Prototype-grid mask logits.
-    boxes : (N, 4) tensor
+    boxes : (N, 4) array
         ``x1, y1, x2, y2`` in original pixels (pixel centre inside ``[x1, x2) x [y1, y2)`` is kept).
     ratio, pad, orig_shape, proto_stride
         As for :func:`resample_logits`.
@@ -163,8 +173,8 @@ def masks_in_boxes(
 
 
 def soft_masks_in_boxes(
-    logits: torch.Tensor,
-    boxes: torch.Tensor,
+    logits: np.ndarray,
+    boxes: np.ndarray,
     ratio: tuple[float, float],
     pad: tuple[float, float],
     orig_shape: tuple[int, int],
@@ -193,13 +203,14 @@ def soft_masks_in_boxes(
         ``masks`` (N, H, W) bool, and ``probs``: for each detection ``k`` in ``soft`` with a non-empty
         box, its (h_box, w_box) float32 probabilities from pixel ``row0, col0``.
     """
+    logits = _array(logits)
     n = logits.shape[0]
     thr = np.full(n, 0.5) if thresholds is None else np.asarray(thresholds, dtype=np.float64)
     probs: dict[int, BoxProbability] = {}
     h0, w0 = int(orig_shape[0]), int(orig_shape[1])
     taps = _taps(logits, ratio, pad, orig_shape, proto_stride)
     out = np.zeros((n, h0, w0), dtype=bool)
-    b = boxes.detach().double().cpu().numpy()
+    b = _array(boxes).astype(np.float64)
     for k in range(n):
         c0, c1 = (int(np.clip(np.ceil(v - 0.5), 0, w0)) for v in (b[k, 0], b[k, 2]))
         r0, r1 = (int(np.clip(np.ceil(v - 0.5), 0, h0)) for v in (b[k, 1], b[k, 3]))
@@ -208,16 +219,15 @@ def soft_masks_in_boxes(
         if guide is None or (refine is not None and not refine[k]):
             lg = _bilinear(logits[k], taps.rows.sub(r0, r1), taps.cols.sub(c0, c1))  # [h_box, w_box]
             if k in soft:
-                p = torch.sigmoid(lg).cpu().numpy().astype(np.float32)
+                p = expit(lg).astype(np.float32)
                 probs[k] = BoxProbability(r0, c0, p)
                 out[k, r0:r1, c0:c1] = p > thr[k]
             else:
-                out[k, r0:r1, c0:c1] = (lg > _logit(thr[k])).cpu().numpy()
+                out[k, r0:r1, c0:c1] = lg > _logit(thr[k])
             continue
         m = 2 * radius_px  # context around the box for the filter windows
         y0, y1, x0, x1 = max(r0 - m, 0), min(r1 + m, h0), max(c0 - m, 0), min(c1 + m, w0)
-        prob = torch.sigmoid(_bilinear(logits[k], taps.rows.sub(y0, y1), taps.cols.sub(x0, x1))).cpu().numpy()
-        prob = prob.astype(np.float32)
+        prob = expit(_bilinear(logits[k], taps.rows.sub(y0, y1), taps.cols.sub(x0, x1))).astype(np.float32)
         q = guided_filter(guide[y0:y1, x0:x1], prob, radius_px=radius_px, eps=eps)
         q = q[r0 - y0 : r1 - y0, c0 - x0 : c1 - x0]
         out[k, r0:r1, c0:c1] = q > thr[k]
@@ -272,26 +282,33 @@ def guided_filter(guide: np.ndarray, src: np.ndarray, *, radius_px: int = 8, eps
     return (mean_a * g).sum(-1) + box(offset)
 
 
-def crop_to_boxes(masks: torch.Tensor, boxes: torch.Tensor) -> torch.Tensor:
+def crop_to_boxes(masks, boxes):
     """Zero ``(N, H, W)`` masks (or logits) outside their boxes.
 
     Parameters
     ----------
-    masks : (N, H, W) tensor
-    boxes : (N, 4) tensor
+    masks : (N, H, W) array or tensor
+    boxes : (N, 4) array or tensor
         ``x1, y1, x2, y2`` in the pixel units of ``masks``; pixel ``(r, c)`` is kept when its centre
         ``(c + 0.5, r + 0.5)`` lies in ``[x1, x2) x [y1, y2)``.
 
     Returns
     -------
-    (N, H, W) tensor, same dtype
+    (N, H, W), the type and dtype of ``masks``
     """
-    _, h, w = masks.shape
-    cx = torch.arange(w, device=masks.device, dtype=boxes.dtype)[None, None, :] + 0.5
-    cy = torch.arange(h, device=masks.device, dtype=boxes.dtype)[None, :, None] + 0.5
-    x1, y1, x2, y2 = (boxes[:, i, None, None] for i in range(4))
+    tensor = type(masks).__module__.startswith("torch")
+    m, b = _array(masks), _array(boxes)
+    _, h, w = m.shape
+    cx = np.arange(w, dtype=b.dtype)[None, None, :] + 0.5
+    cy = np.arange(h, dtype=b.dtype)[None, :, None] + 0.5
+    x1, y1, x2, y2 = (b[:, i, None, None] for i in range(4))
     inside = (cx >= x1) & (cx < x2) & (cy >= y1) & (cy < y2)
-    return masks * inside
+    out = m * inside.astype(m.dtype) if m.dtype != bool else m & inside
+    if tensor:
+        import torch  # only when a tensor came in
+
+        return torch.from_numpy(np.ascontiguousarray(out)).to(masks.device)
+    return out
 
 
 

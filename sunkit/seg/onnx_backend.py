@@ -18,20 +18,27 @@ file. Whether the backend's masks match torch's is measured on the benchmark car
 from __future__ import annotations
 
 import copy
+import json
 import logging
 import os
 import tempfile
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-import torch
-from torch import nn
 
 from sunkit.errors import ModelError
 from sunkit.provenance import hash_file
 
-__all__ = ["EXPORT_FORMAT", "OnnxSegModel", "export_inference_onnx", "onnx_cache_dir", "onnx_model_for"]
+__all__ = [
+    "EXPORT_FORMAT",
+    "OnnxSegModel",
+    "cached_onnx_model",
+    "export_inference_onnx",
+    "onnx_cache_dir",
+    "onnx_model_for",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -40,18 +47,7 @@ logger = logging.getLogger(__name__)
 EXPORT_FORMAT = "dyn1"
 
 
-class _Decoded(nn.Module):
-    """Wrapper whose forward returns the decoded (eval) outputs ``(preds, proto)``."""
-
-    def __init__(self, model: nn.Module) -> None:
-        super().__init__()
-        self.model = model
-
-    def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        return self.model(images)
-
-
-def export_inference_onnx(model: nn.Module, path: str | os.PathLike[str], *, opset: int = 18) -> Path:
+def export_inference_onnx(model, path: str | os.PathLike[str], *, opset: int = 18) -> Path:
     """Export an eval-mode segmentation model to ONNX with dynamic batch, height and width.
 
     Parameters
@@ -69,6 +65,10 @@ def export_inference_onnx(model: nn.Module, path: str | os.PathLike[str], *, ops
     Path
         The written file.
     """
+    import torch  # the export needs the torch model; loading a cached export does not
+
+    from sunkit.seg.export import DecodedOutputs
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     m = copy.deepcopy(model).float().cpu().eval()
@@ -80,7 +80,7 @@ def export_inference_onnx(model: nn.Module, path: str | os.PathLike[str], *, ops
         with warnings.catch_warnings(), torch.no_grad():
             warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and tracer chatter
             torch.onnx.export(
-                _Decoded(m).eval(), (torch.zeros(1, 3, 64, 64),), tmp, input_names=["images"],
+                DecodedOutputs(m).eval(), (torch.zeros(1, 3, 64, 64),), tmp, input_names=["images"],
                 output_names=["preds", "proto"], opset_version=opset, dynamo=False,
                 dynamic_axes={"images": {0: "batch", 2: "height", 3: "width"},
                               "preds": {0: "batch", 2: "anchors"},
@@ -117,7 +117,8 @@ class OnnxSegModel:
     path : path
         ONNX file of :func:`export_inference_onnx`.
     threads : int or None
-        Intra-op threads; None: ``torch.get_num_threads()`` (what the process was given).
+        Intra-op threads; None: :func:`sunkit.seg.predict.default_intra_op_threads` (what the process
+        was given).
 
     Attributes
     ----------
@@ -125,13 +126,19 @@ class OnnxSegModel:
         The ONNX file.
     threads : int
         Intra-op threads of the session.
+    takes_numpy : bool
+        True: the predictor calls it with arrays (no torch).
     """
+
+    takes_numpy = True
 
     def __init__(self, path: str | os.PathLike[str], *, threads: int | None = None) -> None:
         import onnxruntime as ort
 
+        from sunkit.seg.predict import default_intra_op_threads
+
         self.path = Path(path)
-        self.threads = int(threads or torch.get_num_threads())
+        self.threads = int(threads or default_intra_op_threads())
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = self.threads
         opts.inter_op_num_threads = 1
@@ -142,14 +149,15 @@ class OnnxSegModel:
         except Exception as exc:  # onnxruntime raises its own types for a bad file
             raise ModelError(f"{self.path}: ONNX Runtime cannot load it ({exc})") from None
 
-    def __call__(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``x`` ``[B, 3, h, w]`` float32 in [0, 1] -> ``(preds [B, 4+nc+32, A], proto [B, 32, h/4, w/4])``."""
-        preds, proto = self.session.run(None, {"images": np.ascontiguousarray(x.detach().cpu().numpy(), np.float32)})
-        return torch.from_numpy(preds), torch.from_numpy(proto)
+    def __call__(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``x`` ``[B, 3, h, w]`` float32 in [0, 1] -> ``(preds [B, 4+nc+32, A], proto [B, 32, h/4, w/4])``,
+        float32 arrays."""
+        preds, proto = self.session.run(None, {"images": np.ascontiguousarray(x, np.float32)})
+        return preds, proto
 
     def to(self, device) -> OnnxSegModel:
         """Only the CPU is supported (the session's provider); returns self."""
-        if torch.device(device).type != "cpu":
+        if str(device).split(":")[0] != "cpu":
             raise ModelError(f"backend onnx: runs on the CPU only, got device {device!r}; use backend torch")
         return self
 
@@ -158,15 +166,56 @@ class OnnxSegModel:
         return self
 
 
-def onnx_model_for(weights: str | os.PathLike[str], model: nn.Module, *, threads: int | None = None) -> OnnxSegModel:
+def _cache_paths(weights: str | os.PathLike[str]) -> tuple[Path, Path]:
+    """The cached export of ``weights`` and its JSON of predictor settings."""
+    sha = hash_file(weights)
+    path = onnx_cache_dir(weights) / f"{Path(weights).stem}-{sha[:16]}-{EXPORT_FORMAT}.onnx"
+    return path, path.with_suffix(".json")
+
+
+def cached_onnx_model(weights: str | os.PathLike[str], *, threads: int | None = None
+                      ) -> tuple[OnnxSegModel, dict[str, Any]] | None:
+    """The ONNX Runtime model of a weights file from the cache alone (no torch), when it is there.
+
+    Parameters
+    ----------
+    weights : path
+        The weights file.
+    threads : int or None
+        Intra-op threads (:class:`OnnxSegModel`).
+
+    Returns
+    -------
+    (OnnxSegModel, dict) or None
+        The model and the settings :func:`onnx_model_for` stored with it (``imgsz``, ``classes``,
+        ``zoom``, ``weights_sha256``); None when the export or its settings file is missing or
+        unreadable (then :func:`onnx_model_for` writes them).
+    """
+    path, info_path = _cache_paths(weights)
+    if not (path.is_file() and info_path.is_file()):
+        return None
+    try:
+        info = json.loads(info_path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(info, dict) or not {"imgsz", "classes", "zoom"} <= info.keys():
+        return None
+    return OnnxSegModel(path, threads=threads), info
+
+
+def onnx_model_for(weights: str | os.PathLike[str], model, *, info: dict[str, Any] | None = None,
+                   threads: int | None = None) -> OnnxSegModel:
     """The ONNX Runtime model of a weights file: its cached export, written first when missing.
 
     Parameters
     ----------
     weights : path
         The weights file ``model`` was loaded from (its SHA-256 names the cached export).
-    model : nn.Module
+    model : torch.nn.Module
         The loaded torch model (exported only when the cache has no file for these weights).
+    info : dict, optional
+        The predictor settings read from the weights file (``imgsz``, ``classes``, ``zoom``): written
+        beside the export, so that :func:`cached_onnx_model` can load it without torch.
     threads : int or None
         Intra-op threads (:class:`OnnxSegModel`).
 
@@ -174,9 +223,15 @@ def onnx_model_for(weights: str | os.PathLike[str], model: nn.Module, *, threads
     -------
     OnnxSegModel
     """
-    sha = hash_file(weights)
-    path = onnx_cache_dir(weights) / f"{Path(weights).stem}-{sha[:16]}-{EXPORT_FORMAT}.onnx"
+    path, info_path = _cache_paths(weights)
     if not path.is_file():
         logger.info("exporting %s to %s (once per weights file)", weights, path)
         export_inference_onnx(model, path)
+    if info is not None and not info_path.is_file():
+        payload = dict(info, weights_sha256=hash_file(weights), format=EXPORT_FORMAT)
+        fd, tmp = tempfile.mkstemp(prefix=f".{info_path.stem}-", suffix=".json.part", dir=info_path.parent)
+        with os.fdopen(fd, "w") as fh:
+            json.dump(payload, fh, indent=1, sort_keys=True)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, info_path)
     return OnnxSegModel(path, threads=threads)

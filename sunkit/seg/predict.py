@@ -37,6 +37,10 @@ the mask of the class's highest-confidence detection: the model is trained with 
 class in a capture as ONE instance, so a second detection of the same class is a duplicate or a false
 positive (another head in the background), and keeping it would move the measured disc. With
 ``merge="union"`` it is the union of every detection of that class above ``conf``.
+
+torch: everything after the forward (NMS, masks, flip fusion) is numpy, and so is the forward under
+ONNX Runtime: with ``backend="onnx"`` and the export cached, :func:`load_predictor` never imports
+torch (:func:`sunkit.seg.onnx_backend.cached_onnx_model`), which keeps a run's start-up short.
 """
 
 from __future__ import annotations
@@ -44,11 +48,12 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
-from collections.abc import Iterator
+import sys
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-import torch
 
 from sunkit.errors import ModelError, ValidationError
 from sunkit.provenance import hash_file
@@ -56,12 +61,11 @@ from sunkit.seg.letterbox import crop_square, letterbox, scale_boxes
 from sunkit.seg.masks import paste_result, soft_masks_in_boxes
 from sunkit.seg.nms import non_max_suppression
 from sunkit.seg.predict_config import PredictConfig
-from sunkit.seg.refine.model import load_refiner
 from sunkit.seg.result import CropPrediction, Refiner, SegResult, SoftMask, SoftPass, SoftResult
 from sunkit.seg.tta import fuse_mirrored, place_probabilities
-from sunkit.seg.weights import DEFAULT_EDGE_WEIGHTS, DEFAULT_REFINER, DEFAULT_WEIGHTS, load_weights
+from sunkit.seg.weights import DEFAULT_EDGE_WEIGHTS, DEFAULT_REFINER, DEFAULT_WEIGHTS
 
-__all__ = ["EDGE_CLASS", "Predictor", "intra_op_threads", "load_predictor"]
+__all__ = ["EDGE_CLASS", "Predictor", "default_intra_op_threads", "intra_op_threads", "load_predictor"]
 
 logger = logging.getLogger(__name__)
 
@@ -75,8 +79,10 @@ class Predictor:
     ----------
     model : torch.nn.Module or OnnxSegModel
         Eval-mode forward ``[B, 3, h, w] -> (preds [B, 4+nc+32, A], proto [B, 32, h/4, w/4])``: the torch
-        model or its ONNX Runtime session (:class:`sunkit.seg.onnx_backend.OnnxSegModel`). The image and
-        its mirror image of the test-time flip go through it as one batch of two.
+        model (tensors in and out, run under ``torch.inference_mode``), or any object with
+        ``takes_numpy = True`` called with a float32 array and returning two arrays, such as its ONNX
+        Runtime session (:class:`sunkit.seg.onnx_backend.OnnxSegModel`). The image and its mirror
+        image of the test-time flip go through it as one batch of two.
     config : PredictConfig, optional
         Settings; default :class:`PredictConfig` (an unset ``imgsz`` is 640, an unset ``zoom`` off).
     device : str
@@ -96,7 +102,7 @@ class Predictor:
         (``"in memory"`` without one) or None.
     """
 
-    def __init__(self, model: torch.nn.Module, config: PredictConfig | None = None, *, device: str = "cpu",
+    def __init__(self, model: Any, config: PredictConfig | None = None, *, device: str = "cpu",
                  refiner: Refiner | None = None, edge: Predictor | None = None) -> None:
         config = PredictConfig() if config is None else config
         if refiner is not None and not config.zoom:
@@ -115,21 +121,27 @@ class Predictor:
             refiner=None if refiner is None else (refiner.source or "in memory"),
             edge_weights=edge_source,
         )
-        self.device = torch.device(device)
+        self.device = str(device)
         self.model = model.to(self.device).eval()
         self.refiner = refiner
         self.edge = edge
 
-    def _forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``preds [B, 4+nc+32, A]`` and ``proto [B, 32, h/4, w/4]`` of the letterboxed batch ``x`` ``[B, 3, h, w]``."""
-        out = self.model(x)
+    def _forward(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``preds [B, 4+nc+32, A]`` and ``proto [B, 32, h/4, w/4]`` (float32 arrays) of the letterboxed
+        batch ``x`` ``[B, 3, h, w]`` (float32 in [0, 1])."""
+        if getattr(self.model, "takes_numpy", False):
+            out = self.model(x)
+        else:
+            from sunkit.seg.torch_forward import torch_forward  # torch: only for a torch model
+
+            out = torch_forward(self.model, x, self.device)
         if not (isinstance(out, tuple | list) and len(out) == 2 and out[0].ndim == 3 and out[1].ndim == 4
                 and out[0].shape[0] == out[1].shape[0] == x.shape[0]):
             raise ModelError("model: eval-mode forward must return (preds [B, 4+nc+32, A], proto [B, 32, h, w])")
-        return out[0], out[1]
+        return np.asarray(out[0], dtype=np.float32), np.asarray(out[1], dtype=np.float32)
 
-    @torch.inference_mode()
-    def predict(self, color: np.ndarray, *, view: str | None = None) -> SegResult:
+    def predict(self, color: np.ndarray, *, view: str | None = None,
+                choose: Callable[[SegResult], int | None] | None = None) -> SegResult:
         """Segment one RGB image.
 
         Parameters
@@ -140,6 +152,10 @@ class Predictor:
             The capture's view. With an edge model (:attr:`edge`), the disc edge of every view but a
             front view comes from it (the edge model is trained on side views; a front view's
             measurement reads the disc surface only).
+        choose : callable, keyword-only
+            ``first-pass result -> detection index`` of the head to zoom on (the target among several
+            heads, e.g. :func:`sunkit.seg.target.choose_head` with the capture's depth); None or a
+            None index: the top detection. Only with zoom.
 
         Returns
         -------
@@ -151,7 +167,7 @@ class Predictor:
         if not cfg.zoom:
             return self._segment(color)
         first = self._run(color, conf=min(cfg.zoom_conf, cfg.conf)).result
-        window = self.zoom_window(first)
+        window = self.zoom_window(first, index=None if choose is None else choose(first))
         if window is not None:
             crop, origin = crop_square(color, *window)
             if self.refiner is None:
@@ -166,7 +182,6 @@ class Predictor:
                 return second
         return first.above(cfg.conf)
 
-    @torch.inference_mode()
     def predict_crop(self, color: np.ndarray) -> CropPrediction | None:
         """The zoom pass of :meth:`predict` on ``color`` ((H, W, 3) uint8 RGB) before any refiner, with
         its mask probabilities; None when the predictor does not zoom or the first pass finds no head."""
@@ -181,10 +196,10 @@ class Predictor:
         soft = self._segment_soft(crop)
         return CropPrediction(crop, origin, soft.result, soft.probs)
 
-    def zoom_window(self, first: SegResult) -> tuple[tuple[float, float], float] | None:
-        """Centre ``(x, y)`` and side (px) of the second-pass crop for a first-pass result; None
-        when the first pass found nothing."""
-        box = first.head_box()
+    def zoom_window(self, first: SegResult, *, index: int | None = None) -> tuple[tuple[float, float], float] | None:
+        """Centre ``(x, y)`` and side (px) of the second-pass crop for a first-pass result (around its
+        detection ``index``, default the top one); None when the first pass found nothing."""
+        box = first.head_box(index=index)
         if box is None:
             return None
         side = max(box[2] - box[0], box[3] - box[1]) * self.config.zoom_margin
@@ -227,16 +242,17 @@ class Predictor:
         groups: dict[tuple[int, ...], list[int]] = {}
         for i, (img, _, _) in enumerate(boxed):
             groups.setdefault(img.shape, []).append(i)
-        outs: list[tuple[torch.Tensor, torch.Tensor] | None] = [None] * len(colors)
+        outs: list[tuple[np.ndarray, np.ndarray] | None] = [None] * len(colors)
         for idx in groups.values():
-            x = torch.from_numpy(np.stack([boxed[i][0] for i in idx])).to(self.device).permute(0, 3, 1, 2).float() / 255.0
+            x = np.ascontiguousarray(np.stack([boxed[i][0] for i in idx]).transpose(0, 3, 1, 2), dtype=np.float32)
+            x /= np.float32(255.0)
             preds, proto = self._forward(x)
             for j, i in enumerate(idx):
                 outs[i] = (preds[j:j + 1], proto[j:j + 1])
         return [self._decode(color, *outs[i], boxed[i][1], boxed[i][2], conf, with_probs)
                 for i, color in enumerate(colors)]
 
-    def _decode(self, color: np.ndarray, preds: torch.Tensor, proto: torch.Tensor, ratio, pad,
+    def _decode(self, color: np.ndarray, preds: np.ndarray, proto: np.ndarray, ratio, pad,
                 conf: float | None, with_probs: bool) -> SoftPass:
         """Detections and masks of one image from its forward outputs (``preds [1, 4+nc+32, A]``,
         ``proto [1, 32, h/4, w/4]``) and its letterbox ``ratio`` and ``pad``."""
@@ -244,19 +260,19 @@ class Predictor:
         h0, w0 = color.shape[:2]
         nc = preds.shape[1] - 4 - proto.shape[1]
         conf = cfg.conf if conf is None else conf
-        det = non_max_suppression(preds.float(), conf=conf, iou=cfg.iou, max_det=cfg.max_det, nc=nc)[0]
+        det = non_max_suppression(preds, conf=conf, iou=cfg.iou, max_det=cfg.max_det, nc=nc)[0]
         mapping = list(cfg.classes) if cfg.classes is not None else list(range(nc))
         if len(mapping) != nc:
             raise ModelError(f"classes: the model has {nc} output classes, got a mapping of {len(mapping)}")
         n = det.shape[0]
         best: dict[int, SoftMask] = {}
         if n:
-            boxes = scale_boxes(det[:, :4].double(), ratio, pad, (h0, w0))
+            boxes = scale_boxes(det[:, :4].astype(np.float64), ratio, pad, (h0, w0))
             det_cls = [mapping[int(c)] for c in det[:, 5].tolist()]
             thr = np.array([cfg.mask_threshold[c] if c < cfg.num_classes else 0.5 for c in det_cls])
             firsts = sorted({det_cls.index(c) for c in set(det_cls)}) if with_probs else []
-            p = proto[0].float()
-            logits = (det[:, 6:].float() @ p.reshape(p.shape[0], -1)).reshape(n, *p.shape[1:])  # [N, h/4, w/4]
+            p = proto[0]
+            logits = (det[:, 6:] @ p.reshape(p.shape[0], -1)).reshape(n, *p.shape[1:])  # [N, h/4, w/4]
             refine = {}
             if cfg.refine_classes:  # default radius: half a prototype cell in original pixels
                 cell_px = 4.0 / min(ratio)
@@ -267,14 +283,12 @@ class Predictor:
             inst_np = bm.masks  # [N, H, W] bool
             keep = inst_np.reshape(n, -1).any(1)
             if with_probs:
-                b = boxes.cpu().numpy().astype(np.float64)
-                best = {det_cls[k]: SoftMask(b[k], float(det[k, 4]), bp.row0, bp.col0, bp.prob, float(thr[k]))
+                best = {det_cls[k]: SoftMask(boxes[k], float(det[k, 4]), bp.row0, bp.col0, bp.prob, float(thr[k]))
                         for k, bp in bm.probs.items() if keep[k]}
             inst_np = inst_np[keep]
-            keep_t = torch.from_numpy(keep).to(det.device)
-            boxes_np = boxes[keep_t].cpu().numpy().astype(np.float64)
-            det = det[keep_t]
-            scores_np = det[:, 4].double().cpu().numpy()
+            boxes_np = boxes[keep]
+            det = det[keep]
+            scores_np = det[:, 4].astype(np.float64)
             cls_np = np.array([mapping[int(c)] for c in det[:, 5].tolist()], dtype=np.int64)
         else:
             boxes_np = np.zeros((0, 4))
@@ -285,17 +299,60 @@ class Predictor:
         return SoftPass(res, best)
 
 
+#: The numbers of :func:`intra_op_threads` blocks in force, innermost last, each with the torch
+#: thread count to restore when torch was loaded (before the block, or inside it by a torch model).
+_THREAD_BLOCKS: list[dict[str, int | None]] = []
+
+
+def default_intra_op_threads() -> int:
+    """Intra-op threads a model loaded now takes: the innermost :func:`intra_op_threads` number; else
+    torch's, when torch is loaded; else ``OMP_NUM_THREADS``, else the cores this process may use."""
+    for block in reversed(_THREAD_BLOCKS):
+        if block["n"] is not None:
+            return int(block["n"])
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        return int(torch.get_num_threads())
+    env = os.environ.get("OMP_NUM_THREADS", "")
+    if env.isdigit() and int(env) > 0:
+        return int(env)
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def sync_torch_threads() -> None:
+    """Give torch (just loaded by a torch model) the number of the :func:`intra_op_threads` block in
+    force, to be restored when the block ends; nothing outside a block."""
+    torch = sys.modules.get("torch")
+    for block in reversed(_THREAD_BLOCKS):
+        if block["n"] is not None:
+            if torch is not None:
+                if block["torch_before"] is None:
+                    block["torch_before"] = int(torch.get_num_threads())
+                torch.set_num_threads(int(block["n"]))
+            return
+
+
 @contextlib.contextmanager
 def intra_op_threads(n: int | None) -> Iterator[int]:
-    """torch's intra-op threads set to ``n`` inside the block (None: unchanged), restored after;
-    yields the number in force. An ONNX Runtime model loaded inside takes it too."""
-    before = torch.get_num_threads()
-    if n is not None:
+    """Intra-op threads set to ``n`` inside the block (None: unchanged), restored after; yields the
+    number in force. An ONNX Runtime model loaded inside takes it (:func:`default_intra_op_threads`),
+    and so does torch: at once when it is loaded, else when a torch model loads it."""
+    torch = sys.modules.get("torch")
+    block: dict[str, int | None] = {"n": None if n is None else int(n), "torch_before": None}
+    if n is not None and torch is not None:
+        block["torch_before"] = int(torch.get_num_threads())
         torch.set_num_threads(int(n))
+    _THREAD_BLOCKS.append(block)
     try:
-        yield torch.get_num_threads()
+        yield default_intra_op_threads()
     finally:
-        torch.set_num_threads(before)
+        del _THREAD_BLOCKS[next(i for i, b in enumerate(_THREAD_BLOCKS) if b is block)]
+        torch = sys.modules.get("torch")
+        if block["torch_before"] is not None and torch is not None:
+            torch.set_num_threads(int(block["torch_before"]))
 
 
 def _rgb(color) -> np.ndarray:
@@ -365,23 +422,16 @@ def load_predictor(
             "or train a model with `sunkit train` and pass its best.pt"
         )
     config = PredictConfig() if config is None else config
-    model, meta = load_weights(path)
-    if hasattr(model, "fuse"):
-        model.fuse()  # BatchNorm folded into the convolutions: same eval outputs, faster
-    if config.backend == "onnx":
-        from sunkit.seg.onnx_backend import onnx_model_for
-
-        model = onnx_model_for(path, model)
-    meta = dict(meta or {})
-    size = config.imgsz if config.imgsz is not None else _meta_get(meta, "imgsz")
-    classes = config.classes if config.classes is not None else _meta_get(meta, "classes")
-    zoom = config.zoom
-    if zoom is None:
-        zoom = float(_meta_get(meta, "zoom") or 0.0) > 0
+    model, stored = _load_model(path, config.backend)
+    size = config.imgsz if config.imgsz is not None else stored["imgsz"]
+    classes = config.classes if config.classes is not None else stored["classes"]
+    zoom = stored["zoom"] if config.zoom is None else config.zoom
     logger.info("loaded %s (imgsz %s, classes %s, zoom %s)", path, size, classes, zoom)
     if refiner is None and config.refiner == "auto":
         refiner = _matching_default_refiner(path, device) if zoom else None
     elif refiner is None and config.refiner is not None:
+        from sunkit.seg.refine.model import load_refiner  # torch: only with a refiner
+
         refiner = load_refiner(config.refiner, device=device)
     edge = None
     edge_path = DEFAULT_EDGE_WEIGHTS if config.edge_weights == "auto" else config.edge_weights
@@ -393,10 +443,40 @@ def load_predictor(
     return Predictor(model, config, device=device, refiner=refiner, edge=edge)
 
 
+def _load_model(path: Path, backend: str) -> tuple[Any, dict[str, Any]]:
+    """The model of a weights file for ``backend`` and the predictor settings its file stores
+    (``imgsz``, ``classes`` or None, ``zoom`` bool). ONNX from the cache needs no torch; otherwise the
+    weights are loaded with torch (BatchNorm folded: the same eval outputs, faster) and, for ONNX,
+    exported once."""
+    if backend == "onnx":
+        from sunkit.seg.onnx_backend import cached_onnx_model
+
+        cached = cached_onnx_model(path)
+        if cached is not None:
+            return cached
+    from sunkit.seg.weights import load_weights  # torch
+
+    model, meta = load_weights(path)
+    sync_torch_threads()
+    if hasattr(model, "fuse"):
+        model.fuse()
+    meta = dict(meta or {})
+    classes = _meta_get(meta, "classes")
+    stored = {"imgsz": _meta_get(meta, "imgsz"), "classes": None if classes is None else [int(c) for c in classes],
+              "zoom": float(_meta_get(meta, "zoom") or 0.0) > 0}
+    if backend == "onnx":
+        from sunkit.seg.onnx_backend import onnx_model_for
+
+        model = onnx_model_for(path, model, info=stored)
+    return model, stored
+
+
 def _matching_default_refiner(weights: Path, device: str) -> Refiner | None:
     """:data:`DEFAULT_REFINER` loaded, when it exists and records ``weights``'s SHA-256; else None."""
     if not DEFAULT_REFINER.is_file():
         return None
+    from sunkit.seg.refine.model import load_refiner  # torch: only with a refiner
+
     ref = load_refiner(DEFAULT_REFINER, device=device)
     if ref.meta.get("weights_sha256") != hash_file(weights):
         logger.info("%s: not trained on %s; no refiner", DEFAULT_REFINER, weights)
