@@ -23,7 +23,7 @@ from threadpoolctl import threadpool_limits
 from sunkit import measure
 from sunkit.batch.shards import SHARD_SCHEMA, to_jsonable
 from sunkit.errors import DataFileError, MeasurementError, SunkitError, ValidationError
-from sunkit.io import LabelInstance, rasterize_labels, read_capture, read_labels
+from sunkit.io import Capture, LabelInstance, rasterize_labels, read_capture, read_labels
 from sunkit.measure.config import MeasureConfig
 from sunkit.measure.results import ViewMeasurement
 from sunkit.seg.predict_config import PredictConfig
@@ -166,6 +166,26 @@ def measure_capture(
     return measure.measure_view(capture, mask_stack, view=view, config=config, polygons=outlines)
 
 
+def _target_masks(predictor: Any, capture: Capture, view: str) -> tuple[np.ndarray, Any]:
+    """The ``(2, H, W)`` masks of the capture's target head (:mod:`sunkit.seg.target`) and the choice."""
+    from sunkit.seg.target import choose_head, select_target_instances
+
+    depth_mm = capture.depth_mm()
+    intr = capture.intrinsics
+    made: list = []
+
+    def choose(first):
+        made.append(choose_head(first, depth_mm, intr.fx, intr.fy, intr.cx, intr.cy))
+        return made[-1].index
+
+    result = predictor.predict(capture.color, view=view, choose=choose)
+    head = made[0]
+    if head.index is None:
+        return np.asarray(result.masks), head
+    masks, _ = select_target_instances(result, head, depth_mm)
+    return masks, head
+
+
 def _capture_masks(color, depth, intrinsics, labels, *, plant_id: str, view: str, masks: str, weights,
                    polygons: bool, predict: PredictConfig | None, device: str):
     """The capture, its ``(2, H, W)`` class masks and the label outlines (or None) of
@@ -185,7 +205,11 @@ def _capture_masks(color, depth, intrinsics, labels, *, plant_id: str, view: str
     elif masks == "model":
         # (C, H, W) bool; measure_view makes its own bool copy, so no conversion here
         predictor = _predictor(None if weights is None else str(weights), predict, device)
-        mask_stack = np.asarray(predictor.predict(capture.color, view=view).masks)
+        cfg = getattr(predictor, "config", None)  # a stand-in predictor may have none
+        if cfg is not None and cfg.target == "central" and cfg.zoom:
+            mask_stack, target = _target_masks(predictor, capture, view)
+        else:
+            mask_stack = np.asarray(predictor.predict(capture.color, view=view).masks)
         if mask_stack.shape != (2, height, width):
             raise MeasurementError(
                 f"{color}: model masks have shape {mask_stack.shape}, expected (2, {height}, {width})"

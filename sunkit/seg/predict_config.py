@@ -21,6 +21,8 @@ __all__ = ["BACKENDS", "MERGE_MODES", "PredictConfig"]
 MERGE_MODES = ("best", "union")
 #: Inference backends of the predictor (:attr:`PredictConfig.backend`).
 BACKENDS = ("torch", "onnx")
+#: How the head to measure is chosen among several (:attr:`PredictConfig.target`).
+TARGETS = ("top", "central")
 
 
 @dataclass(frozen=True)
@@ -94,6 +96,11 @@ class PredictConfig:
         What runs the model's forward: torch eager (the training and reference path), or ONNX
         Runtime on the CPU (:mod:`sunkit.seg.onnx_backend`: the weights exported once, cached by
         their SHA-256; about twice as fast). Everything around the forward is the same code.
+    target : {"top", "central"}
+        Which head a capture measures when the first pass sees several: the top-scoring detection
+        (``top``), or the head nearest the optical axis and the camera, of plausible 3-D size, with
+        the disc edge at its depth (``central``, :mod:`sunkit.seg.target`; needs the capture's depth,
+        so it applies where sunkit measures captures, :func:`sunkit.batch.capture.measure_capture`).
     """
 
     imgsz: int | None = None
@@ -115,12 +122,15 @@ class PredictConfig:
     refiner: str | None = "auto"
     edge_weights: str | None = "auto"
     backend: str = "onnx"
+    target: str = "top"
 
     def __post_init__(self) -> None:
         def put(name: str, value) -> None:  # normalise a field of the frozen instance
             object.__setattr__(self, name, value)
         if self.backend not in BACKENDS:
             raise ValidationError(f"backend: expected one of {', '.join(BACKENDS)}, got {self.backend!r}")
+        if self.target not in TARGETS:
+            raise ValidationError(f"target: expected one of {', '.join(TARGETS)}, got {self.target!r}")
         if self.merge not in MERGE_MODES:
             raise ValidationError(f"merge: expected one of {', '.join(MERGE_MODES)}, got {self.merge!r}")
         imgsz = self.imgsz

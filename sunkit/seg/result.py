@@ -130,7 +130,7 @@ class SegResult:
         labels = np.concatenate([self.classes[keep], other.classes[take]])[order]
         return SegResult.from_detections(inst, boxes, scores[order], labels, self.masks.shape[0], self.merge)
 
-    def head_box(self, *, grow: float = 0.25) -> np.ndarray | None:
+    def head_box(self, *, grow: float = 0.25, index: int | None = None) -> np.ndarray | None:
         """Box of the head in a first-pass result: the top detection joined with the best detection of
         each other class whose box meets it (grown by ``grow`` of its size on each side).
 
@@ -139,6 +139,10 @@ class SegResult:
         grow : float
             Margin around the top box, as a fraction of its width and height, within which another
             class's best box counts as part of the head.
+        index : int or None
+            The head's detection instead of the top one (a target chosen among several heads,
+            :func:`sunkit.seg.target.choose_head`); then another class joins with its best detection
+            that meets the grown box.
 
         Returns
         -------
@@ -147,15 +151,25 @@ class SegResult:
         """
         if len(self.scores) == 0:
             return None
-        top = self.boxes[0].copy()
+        top = self.boxes[0 if index is None else int(index)].copy()
         w, h = top[2] - top[0], top[3] - top[1]
         near = top + np.array([-w, -h, w, h]) * grow
+
+        def meets(b: np.ndarray) -> bool:
+            return bool(b[0] < near[2] and b[2] > near[0] and b[1] < near[3] and b[3] > near[1])
+
         out = top.copy()
         for cls in np.unique(self.classes):
-            i = int(np.flatnonzero(self.classes == cls)[0])  # detections are sorted by score
-            b = self.boxes[i]
-            if b[0] < near[2] and b[2] > near[0] and b[1] < near[3] and b[3] > near[1]:
-                out = np.array([min(out[0], b[0]), min(out[1], b[1]), max(out[2], b[2]), max(out[3], b[3])])
+            members = np.flatnonzero(self.classes == cls)  # detections are sorted by score
+            if index is None:
+                members = members[:1]
+            elif cls == self.classes[int(index)]:
+                continue
+            for i in members:
+                b = self.boxes[int(i)]
+                if meets(b):
+                    out = np.array([min(out[0], b[0]), min(out[1], b[1]), max(out[2], b[2]), max(out[3], b[3])])
+                    break
         return out
 
     def class_score(self, cls: int) -> float | None:

@@ -1,0 +1,234 @@
+"""Which head is the plant measured: the target among several heads in one capture.
+
+In a field capture of one plant the image also shows its neighbours' heads (behind it, beside it,
+sometimes nearer than it). The model finds every head it sees; this module picks the one the capture
+is of, from the first (whole-image) pass, with the depth image:
+
+1. **Candidates**: the first pass's disc-surface detections above ``conf`` (``rule.conf``). Each one
+   gets the median valid depth of its mask (mm), the 3-D width of its box at that depth
+   (``box long side px x depth / fx``, mm) and the angle between the optical axis and the ray through
+   its box centre (degrees).
+2. **Plausible size**: candidates whose 3-D width lies outside ``[min_width_mm, max_width_mm]`` (a
+   leaf blob, a wall of heads merged into one box) are not heads of a plant.
+3. **The target**: the plausible candidate with the lowest cost ``off_axis_deg + depth_weight_deg_per_m
+   x depth_m``: the head the camera is aimed at, the nearer of two about as central. A capture is
+   taken of its plant, centred on it (the data contract); a neighbour is off-axis or behind it.
+4. **Ambiguity**: when the second-best plausible candidate's cost is within ``ambiguous_deg`` of the
+   best, the choice is flagged ``target_ambiguous``; within ``indistinct_deg`` the target cannot be
+   told apart and the capture fails with that reason rather than measuring a neighbour.
+
+Then, after the zoom pass on the target's crop (:func:`select_target_instances`), the disc surface
+is the disc-surface detection that overlaps the target's first-pass box most, and the disc edge is
+the best disc-edge detection that touches that disc in the image *and* lies at its depth (median
+depth within ``edge_depth_tol_mm`` of the disc's): a neighbour's rim next to the target in the image
+but a head's depth behind it is not the target's rim.
+
+Everything is numpy: pixels, millimetres, the camera frame (x right, y down, z forward).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sunkit.errors import MeasurementError, ValidationError
+from sunkit.seg.result import SegResult
+
+__all__ = ["HeadChoice", "TargetRule", "choose_head", "select_target_instances"]
+
+SURFACE, EDGE = 0, 1
+
+
+@dataclass(frozen=True)
+class TargetRule:
+    """Settings of the target choice (module docstring).
+
+    Attributes
+    ----------
+    conf : float
+        First-pass disc-surface detections above this are candidate heads.
+    min_width_mm, max_width_mm : float
+        Plausible 3-D width of a head's box (mm).
+    depth_weight_deg_per_m : float
+        Cost of one metre of depth, in degrees off the optical axis.
+    ambiguous_deg : float
+        Cost margin to the runner-up below which the choice is flagged ``target_ambiguous``.
+    indistinct_deg : float
+        Cost margin below which the target cannot be told apart (the capture fails).
+    edge_depth_tol_mm : float
+        A disc-edge detection belongs to the target when its median depth is within this of the
+        target disc's (mm).
+    """
+
+    conf: float = 0.25
+    min_width_mm: float = 50.0
+    max_width_mm: float = 500.0
+    depth_weight_deg_per_m: float = 4.0
+    ambiguous_deg: float = 4.0
+    indistinct_deg: float = 1.0
+    edge_depth_tol_mm: float = 120.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.conf <= 1.0:
+            raise ValidationError(f"TargetRule.conf: expected a value in [0, 1], got {self.conf!r}")
+        if not 0.0 < self.min_width_mm < self.max_width_mm:
+            raise ValidationError(
+                f"TargetRule: expected 0 < min_width_mm < max_width_mm, got {self.min_width_mm!r}, {self.max_width_mm!r}")
+        if not 0.0 <= self.indistinct_deg <= self.ambiguous_deg:
+            raise ValidationError(
+                f"TargetRule: expected 0 <= indistinct_deg <= ambiguous_deg, got {self.indistinct_deg!r}, "
+                f"{self.ambiguous_deg!r}")
+        if self.depth_weight_deg_per_m < 0 or self.edge_depth_tol_mm <= 0:
+            raise ValidationError("TargetRule: depth_weight_deg_per_m must be >= 0 and edge_depth_tol_mm > 0")
+
+
+@dataclass(frozen=True)
+class HeadChoice:
+    """The target head of a first-pass result.
+
+    Attributes
+    ----------
+    index : int or None
+        Detection index (in the first-pass result) of the target; None when no head was found.
+    n_heads : int
+        Candidate heads seen (disc-surface detections above ``rule.conf``).
+    n_plausible : int
+        Those of a plausible 3-D size.
+    ambiguous : bool
+        The runner-up's cost is within ``rule.ambiguous_deg`` of the target's.
+    margin_deg : float
+        Cost margin to the runner-up (inf with one plausible head).
+    box : (4,) float64 or None
+        The target's first-pass box (px).
+    depth_mm : float
+        The target's median depth (mm; nan without a target).
+    costs : dict
+        Per candidate index, its ``off_axis_deg``, ``depth_mm``, ``width_mm`` and ``cost`` (nan when
+        implausible), for the record.
+    """
+
+    index: int | None
+    n_heads: int
+    n_plausible: int
+    ambiguous: bool
+    margin_deg: float
+    box: np.ndarray | None = field(default=None, repr=False)
+    depth_mm: float = float("nan")
+    costs: dict = field(default_factory=dict, repr=False)
+
+
+def _median_depth(depth_mm: np.ndarray, mask: np.ndarray) -> float:
+    d = depth_mm[mask]
+    d = d[d > 0]
+    return float(np.median(d)) if d.size else float("nan")
+
+
+def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx: float, cy: float,
+                rule: TargetRule | None = None) -> HeadChoice:
+    """Pick the target head among a first pass's disc-surface detections.
+
+    Parameters
+    ----------
+    first : SegResult
+        First-pass (whole-image) result, detections sorted by score.
+    depth_mm : (H, W) float
+        Depth in mm, 0 where there is none.
+    fx, fy, cx, cy : float
+        Pinhole intrinsics of the colour image (px).
+    rule : TargetRule, optional
+
+    Returns
+    -------
+    HeadChoice
+
+    Raises
+    ------
+    MeasurementError
+        Several plausible heads whose costs are within ``rule.indistinct_deg``: the target cannot be
+        told apart.
+    """
+    rule = TargetRule() if rule is None else rule
+    idx = [int(i) for i in np.flatnonzero((first.classes == SURFACE) & (first.scores > rule.conf))]
+    costs: dict[int, dict[str, float]] = {}
+    for i in idx:
+        x1, y1, x2, y2 = (float(v) for v in first.boxes[i])
+        z = _median_depth(depth_mm, first.instance_masks[i])
+        u, v = (x1 + x2) / 2 - 0.5, (y1 + y2) / 2 - 0.5  # pixel-edge to OpenCV pixel-centre coordinates
+        off = math.degrees(math.atan(math.hypot((u - cx) / fx, (v - cy) / fy)))
+        width = max(x2 - x1, y2 - y1) * z / fx if math.isfinite(z) else float("nan")
+        ok = math.isfinite(width) and rule.min_width_mm <= width <= rule.max_width_mm
+        cost = off + rule.depth_weight_deg_per_m * z / 1000.0 if ok else float("nan")
+        costs[i] = {"off_axis_deg": off, "depth_mm": z, "width_mm": width, "cost": cost}
+    plausible = sorted((c["cost"], i) for i, c in costs.items() if math.isfinite(c["cost"]))
+    if not plausible:
+        return HeadChoice(None, len(idx), 0, False, float("inf"), costs=costs)
+    best_cost, best = plausible[0]
+    margin = plausible[1][0] - best_cost if len(plausible) > 1 else float("inf")
+    if margin < rule.indistinct_deg:
+        raise MeasurementError(
+            f"target head cannot be told apart: {len(plausible)} heads of plausible size, the two most "
+            f"central within {margin:.1f} deg of each other (indistinct below {rule.indistinct_deg} deg)")
+    return HeadChoice(best, len(idx), len(plausible), margin < rule.ambiguous_deg, float(margin),
+                      first.boxes[best].astype(np.float64), costs[best]["depth_mm"], costs)
+
+
+def _overlap(a: np.ndarray, b: np.ndarray) -> float:
+    """Intersection area of two xyxy boxes (px^2)."""
+    w = min(a[2], b[2]) - max(a[0], b[0])
+    h = min(a[3], b[3]) - max(a[1], b[1])
+    return max(w, 0.0) * max(h, 0.0)
+
+
+def select_target_instances(result: SegResult, head: HeadChoice, depth_mm: np.ndarray,
+                            rule: TargetRule | None = None, *, grow: float = 0.25) -> tuple[np.ndarray, dict]:
+    """The class masks of the target's instances in a (second-pass) result.
+
+    Parameters
+    ----------
+    result : SegResult
+        The predictor's result on the whole image (zoom pass pasted back).
+    head : HeadChoice
+        :func:`choose_head` of the first pass (its ``box`` and ``depth_mm``).
+    depth_mm : (H, W) float
+        Depth in mm, 0 where there is none.
+    rule : TargetRule, optional
+    grow : float
+        A disc-edge box touches the disc when it meets the disc's box grown by this fraction of its
+        size on each side.
+
+    Returns
+    -------
+    masks : (C, H, W) bool
+        The target's disc surface and disc edge (empty where none belongs to it).
+    info : dict
+        ``surface`` and ``edge``: the chosen detection indices (None when none), and
+        ``edge_rejected``: disc-edge detections skipped for lying at another depth.
+    """
+    rule = TargetRule() if rule is None else rule
+    masks = np.zeros_like(result.masks)
+    info: dict = {"surface": None, "edge": None, "edge_rejected": 0}
+    if head.box is None:
+        return result.masks.copy(), info
+    surf = [int(i) for i in np.flatnonzero(result.classes == SURFACE)]
+    if surf:
+        s = max(surf, key=lambda i: (_overlap(result.boxes[i], head.box), result.scores[i]))
+        if _overlap(result.boxes[s], head.box) > 0:
+            info["surface"] = s
+            masks[SURFACE] = result.instance_masks[s]
+    disc_box = result.boxes[info["surface"]] if info["surface"] is not None else head.box
+    disc_z = _median_depth(depth_mm, masks[SURFACE]) if info["surface"] is not None else head.depth_mm
+    w, h = disc_box[2] - disc_box[0], disc_box[3] - disc_box[1]
+    near = disc_box + np.array([-w, -h, w, h]) * grow
+    for i in np.flatnonzero(result.classes == EDGE):  # sorted by score: the first that belongs wins
+        if _overlap(result.boxes[i], near) <= 0:
+            continue
+        z = _median_depth(depth_mm, result.instance_masks[i])
+        if math.isfinite(disc_z) and math.isfinite(z) and abs(z - disc_z) > rule.edge_depth_tol_mm:
+            info["edge_rejected"] += 1
+            continue
+        info["edge"] = int(i)
+        masks[EDGE] = result.instance_masks[i]
+        break
+    return masks, info

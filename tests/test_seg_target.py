@@ -1,0 +1,82 @@
+"""sunkit.seg.target: the target head among several, and the disc edge that belongs to it."""
+
+import numpy as np
+import pytest
+
+from sunkit.errors import MeasurementError, ValidationError
+from sunkit.seg.result import SegResult
+from sunkit.seg.target import TargetRule, choose_head, select_target_instances
+
+H, W = 240, 320
+FX = FY = 300.0
+CX, CY = (W - 1) / 2, (H - 1) / 2
+
+
+def _scene(heads, edges=()):
+    """A result and a depth image: ``heads`` and ``edges`` as (x1, y1, x2, y2, depth_mm, score)."""
+    dets = [(0, h) for h in heads] + [(1, e) for e in edges]
+    dets.sort(key=lambda d: -d[1][5])
+    depth = np.full((H, W), 3000.0)
+    inst = np.zeros((len(dets), H, W), bool)
+    for k, (_, (x1, y1, x2, y2, z, _s)) in enumerate(dets):
+        inst[k, y1:y2, x1:x2] = True
+        depth[y1:y2, x1:x2] = z
+    boxes = np.array([d[1][:4] for d in dets], float)
+    scores = np.array([d[1][5] for d in dets], float)
+    classes = np.array([d[0] for d in dets], np.int64)
+    return SegResult.from_detections(inst, boxes, scores, classes, 2, "best"), depth
+
+
+def test_the_central_head_is_the_target_not_the_highest_scoring_neighbour():
+    # the neighbour off to the left scores higher; the target sits on the optical axis
+    res, depth = _scene([(10, 90, 70, 150, 900.0, 0.95), (130, 90, 190, 150, 900.0, 0.8)])
+    choice = choose_head(res, depth, FX, FY, CX, CY)
+    assert choice.n_heads == 2 and choice.n_plausible == 2
+    assert res.boxes[choice.index].tolist() == [130, 90, 190, 150]
+    assert not choice.ambiguous and choice.margin_deg > 10
+    assert choice.depth_mm == pytest.approx(900.0)
+    # the zoom window follows the chosen head
+    assert res.head_box(index=choice.index).tolist() == [130, 90, 190, 150]
+    assert res.head_box().tolist() == [10, 90, 70, 150]
+
+
+def test_implausible_sizes_are_not_heads_and_no_head_gives_no_index():
+    # a 20 px box at 900 mm is 60 mm wide: a head; a 300 px one at 2.5 m is 2.5 m wide: not a head
+    res, depth = _scene([(0, 0, 300, 240, 2500.0, 0.9), (150, 110, 170, 130, 900.0, 0.5)])
+    choice = choose_head(res, depth, FX, FY, CX, CY)
+    assert choice.n_heads == 2 and choice.n_plausible == 1
+    assert res.boxes[choice.index].tolist() == [150, 110, 170, 130]
+    none, depth = _scene([(0, 0, 300, 240, 2500.0, 0.9)])
+    assert choose_head(none, depth, FX, FY, CX, CY).index is None
+
+
+def test_two_heads_about_as_central_are_flagged_and_indistinct_ones_fail():
+    # mirror images about the centre, at the same depth: the costs tie -> cannot be told apart
+    res, depth = _scene([(100, 90, 150, 150, 900.0, 0.9), (170, 90, 220, 150, 900.0, 0.8)])
+    with pytest.raises(MeasurementError, match="cannot be told apart"):
+        choose_head(res, depth, FX, FY, CX, CY)
+    # the same pair, one 600 mm deeper: the nearer one wins, by 2.4 deg of depth cost -> ambiguous
+    res, depth = _scene([(100, 90, 150, 150, 900.0, 0.9), (170, 90, 220, 150, 1500.0, 0.8)])
+    choice = choose_head(res, depth, FX, FY, CX, CY)
+    assert res.boxes[choice.index].tolist() == [100, 90, 150, 150]
+    assert choice.ambiguous and choice.margin_deg == pytest.approx(2.4, abs=0.01)
+
+
+def test_the_edge_at_the_discs_depth_is_the_targets_not_the_best_scoring_one_behind():
+    heads = [(130, 80, 190, 140, 900.0, 0.9)]
+    edges = [(125, 146, 195, 156, 1400.0, 0.95),  # meets the disc in the image, half a metre behind
+             (130, 138, 190, 146, 930.0, 0.6)]  # the target's rim
+    res, depth = _scene(heads, edges)
+    choice = choose_head(res, depth, FX, FY, CX, CY)
+    masks, info = select_target_instances(res, choice, depth)
+    assert info["edge_rejected"] == 1
+    assert res.boxes[info["edge"]].tolist() == [130, 138, 190, 146]
+    assert masks[1].sum() == 60 * 8 and masks[0].sum() == 60 * 60
+    assert not np.array_equal(masks[1], res.masks[1])  # merge="best" would have taken the one behind
+
+
+def test_rule_checks_its_settings():
+    with pytest.raises(ValidationError, match="min_width_mm"):
+        TargetRule(min_width_mm=600.0)
+    with pytest.raises(ValidationError, match="indistinct_deg"):
+        TargetRule(indistinct_deg=5.0, ambiguous_deg=1.0)
