@@ -81,8 +81,13 @@ FLAG_TEXT = {
     "thickness_withheld_few_band_points": "too few band points to fix the head axis",
     "thickness_withheld_boundary_hidden": "one boundary of the band is hidden along the whole band",
     "stray_fragments_dropped": "stray mask fragments dropped",
-    "outline_occluded": "part of the outline is hidden by something nearer",
-    "front_outline_occluded": "the side view's diameter was larger: the front outline is taken as hidden",
+    "outline_occluded": "part of the outline is hidden by something nearer (left out of the fit)",
+    "front_outline_occluded": "the front outline is taken as hidden (its visible arc is short, or the side view "
+                              "read larger): the side view's diameter is used",
+    "outline_mostly_hidden": "too little of the disc outline is visible to fit it: the front view failed",
+    "outline_circle_fit": "little of the outline is visible: a circle through the visible arc gave the diameter",
+    "mask_depth_split": "part of the mask lay at another depth (a touching neighbour's head) and was removed",
+    "views_disagree": "the front and side diameters disagree far beyond their uncertainty: the larger is used",
 }
 """What each quality flag of ``views.csv`` / ``plants.csv`` means, in words (the report's glossary)."""
 

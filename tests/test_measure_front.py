@@ -49,13 +49,14 @@ def test_measure_view_accepts_polygons():
     assert vm.diameter_mm == pytest.approx(200.0, rel=0.005)
 
 
-def test_front_view_hidden_by_a_leaf_is_flagged():
+def test_front_view_hidden_by_a_leaf_is_flagged_and_measured_from_its_visible_arc():
     cap, masks = occluded_front(400)
     vm = measure_view(cap, masks, view="front")
     assert vm.status == "ok" and "outline_occluded" in vm.flags.split(";")
-    assert abs(vm.diameter_mm - 200.0) > 2.0  # part of the outline is the leaf's edge
+    assert abs(vm.diameter_mm - 200.0) < 1.0  # the leaf's edge is left out of the ellipse fit
+    assert 0.5 < vm.outline_visible_arc < 0.95
     clear = measure_view(*occluded_front(0), view="front")  # a leaf with no depth: cannot be told from a sky
     assert "outline_occluded" not in clear.flags.split(";")
-    assert clear.diameter_mm == pytest.approx(vm.diameter_mm, rel=1e-9)  # the flag changes no number
+    assert abs(clear.diameter_mm - 200.0) > 2.0  # so its edge stays in the fit, and reads short
     with pytest.raises(ValidationError, match="max_hidden_outline"):
         MeasureConfig(max_hidden_outline=0.0)

@@ -12,7 +12,11 @@ from the manifest or failed, in which case the plant still gets the traits its r
 measured (all traits blank). Both are written by :func:`format_table` (floats rounded to their
 meaning: 0.01 mm, 0.01 degree, 4 significant digits for ratios), so the same records always give the
 same bytes. Lengths are in millimetres. Both carry each trait's standard uncertainty
-(``diameter_u_mm``, ``thickness_u_mm``; :mod:`sunkit.measure.uncertainty`).
+(``diameter_u_mm``, ``thickness_u_mm``; :mod:`sunkit.measure.uncertainty`). ``views.csv`` also
+carries what occlusion did to each view (``outline_hidden_fraction``, ``outline_visible_arc``,
+``mask_split_fraction``; :class:`sunkit.measure.ViewMeasurement`), ``plants.csv`` which view's
+diameter the plant took and why (``diameter_source``, ``diameter_reason``;
+:func:`sunkit.measure.fuse_plant`).
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ from sunkit.errors import ValidationError
 __all__ = ["MeasureConfig", "load_config", "save_config"]
 
 _BUDGET_FIELDS = ("u_edge_disc_px", "u_edge_band_px", "u_depth_corr_px", "u_plane_corr_points", "u_axis_band",
-                  "u_side_width")
+                  "u_side_width", "u_hidden_outline")
 _CHOICES = {
     "boundary": ("contour", "points"),
     "surface": ("quadric", "plane"),
@@ -128,10 +128,34 @@ class MeasureConfig:
         this: a leaf or a stem in front.
     max_hidden_outline : float
         When at least this share of the front outline is hidden, the view gets the flag
-        ``outline_occluded``: part of its outline may be the occluder's edge. The flag warns and
-        changes no number (``benchmarks/measurement.md``: taking the side view's diameter
-        instead helped on some plants and hurt on others). Outline points with no depth beside them
-        do not count (a sky beyond the sensor's range has none either).
+        ``outline_occluded``: part of its outline is the occluder's edge. Outline points with no
+        depth beside them do not count (a sky beyond the sensor's range has none either).
+    exclude_hidden_outline : bool
+        Hidden outline points (``occluder_margin_mm``) are left out of the front view's ellipse fit,
+        which then goes through the visible arc only (the occluder's edge would draw it in), and
+        out of the side view's band-plane fits. Points with no depth beside them stay in.
+    min_visible_outline : float
+        A front view whose visible outline (hidden points left out) covers less than this share
+        of the directions around the fitted disc centre (``outline_visible_arc``) fails (flag
+        ``outline_mostly_hidden``): the arc left is too short to place the outline, and the
+        plant's diameter comes from its side view.
+    ellipse_min_visible : float
+        Below this visible arc, the circle fitted to the visible arc gives the front view's
+        diameter instead of the ellipse's major axis (flag ``outline_circle_fit``). A disc's
+        ellipticity is 0.93-0.97, so the circle reads about 3 % low; on the tuning set the ellipse
+        through the visible arc stayed the better of the two down to the ``min_visible_outline``
+        limit, hence 0 (never) by default.
+    depth_split_margin_mm : float
+        Mask pixels whose depth lies more than this off the disc surface along the line of sight
+        are a touching neighbour's head (or another surface merged into the mask) and are removed
+        before measuring, when they are at least ``depth_split_min_share`` of the mask (flag
+        ``mask_depth_split``, share in ``mask_split_fraction``; :func:`sunkit.measure.occlusion.depth_split`).
+        The disc surface is fitted to the mask's core: its largest part without a depth jump of more
+        than ``depth_split_jump_mm`` between neighbouring pixels. 0 = off.
+    depth_split_jump_mm : float
+        Depth step between neighbouring pixels that separates two surfaces, mm.
+    depth_split_min_share : float
+        Smallest share of a mask that the depth split removes.
     band_radius_refit_ratio : float
         With the disc-normal axis, a band whose fitted diameter exceeds this multiple of its
         silhouette width (a short band fitted too flat) is refitted with the silhouette radius; the
@@ -153,6 +177,10 @@ class MeasureConfig:
         Budget: relative uncertainty of a thickness whose head axis came from the band alone.
     u_side_width : float
         Budget: relative uncertainty of a side view's diameter (it sees one width of the head).
+    u_hidden_outline : float
+        Budget: relative uncertainty of a front view's diameter per unit of h / (1 - h), h = 1 -
+        ``outline_visible_arc`` the hidden share of its outline (the ellipse is fitted to the
+        visible arc only).
     """
 
     boundary: str = "contour"
@@ -188,6 +216,12 @@ class MeasureConfig:
     max_thickness_ratio: float = 0.6
     occluder_margin_mm: float = 30.0
     max_hidden_outline: float = 0.1
+    exclude_hidden_outline: bool = True
+    min_visible_outline: float = 0.35
+    ellipse_min_visible: float = 0.0
+    depth_split_margin_mm: float = 30.0
+    depth_split_jump_mm: float = 15.0
+    depth_split_min_share: float = 0.03
     band_radius_consistency: tuple[float, float] = (0.6, 1.6)
     band_radius_refit_ratio: float = 1.2
     u_edge_disc_px: float = 0.1
@@ -196,6 +230,7 @@ class MeasureConfig:
     u_plane_corr_points: float = 50.0
     u_axis_band: float = 0.1
     u_side_width: float = 0.04
+    u_hidden_outline: float = 0.03
 
     def __post_init__(self) -> None:
         for name, allowed in _CHOICES.items():
@@ -219,6 +254,19 @@ class MeasureConfig:
         if not 0.0 < self.max_hidden_outline <= 1.0:
             raise ValidationError(
                 f"MeasureConfig.max_hidden_outline: expected a fraction in (0, 1], got {self.max_hidden_outline}"
+            )
+        for name in ("min_visible_outline", "ellipse_min_visible", "depth_split_min_share"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValidationError(f"MeasureConfig.{name}: expected a fraction in [0, 1], got {getattr(self, name)}")
+        if not self.depth_split_margin_mm >= 0:
+            raise ValidationError(
+                f"MeasureConfig.depth_split_margin_mm: expected >= 0 (0 = off), got {self.depth_split_margin_mm}"
+            )
+        if not self.depth_split_jump_mm > 0:
+            raise ValidationError(f"MeasureConfig.depth_split_jump_mm: expected > 0, got {self.depth_split_jump_mm}")
+        if not isinstance(self.exclude_hidden_outline, bool):
+            raise ValidationError(
+                f"MeasureConfig.exclude_hidden_outline: expected true or false, got {self.exclude_hidden_outline!r}"
             )
         for name in _BUDGET_FIELDS:
             if not getattr(self, name) >= 0:

@@ -18,6 +18,8 @@ from sunkit.errors import MeasurementError
 from sunkit.measure.geometry import Circle3D, Ellipse3D
 from sunkit.measure.results import DiameterResult
 
+_ARC_BINS = 72  # 5 degree sectors of the visible-arc share
+
 __all__ = [
     "measure_diameter", "fit_circle", "fit_ellipse", "hull_diameter", "outer_envelope", "plane_coordinates",
     "plane_frame",
@@ -250,6 +252,8 @@ def measure_diameter(
     method: str = "ellipse",
     inner_k: float = 3.0,
     envelope_tol_mm: float | None = None,
+    visible: np.ndarray | None = None,
+    ellipse_min_visible: float = 0.0,
 ) -> DiameterResult:
     """Diameter of a disc from its 3-D boundary points.
 
@@ -267,13 +271,24 @@ def measure_diameter(
     envelope_tol_mm : float or None, keyword-only
         Points within this distance of the boundary's convex hull start the ellipse fit (about one
         pixel at the disc's distance); None = all points.
+    visible : (N,) bool or None, keyword-only
+        Which boundary points are the disc's own outline; the others (hidden by a nearer surface,
+        :func:`sunkit.measure.outline.outline_occlusion_points`) are left out of the ellipse and
+        circle fits, so that these go through the visible arc only. The hull diameter and the
+        hull guard use every point. None = all visible.
+    ellipse_min_visible : float, keyword-only
+        With ``method="ellipse"`` and ``visible`` given: when the visible arc (the share of the
+        directions around the fitted centre, in 5 degree sectors, that visible points cover) is
+        below this, the circle fitted to the visible arc gives ``diameter_mm`` (a short arc fixes
+        an ellipse's major axis poorly, a circle's diameter better); ``circle_fallback`` is then
+        True. 0 = never.
 
     Returns
     -------
     DiameterResult
         The estimates (mm), the fit's RMS radial residual on the outer outline, and the fitted
         ellipse and circle in the camera frame (``ellipse``, ``circle``, ``on_ellipse`` per input
-        point that is finite).
+        point that is finite; hidden points are never on it).
 
     Raises
     ------
@@ -281,21 +296,42 @@ def measure_diameter(
         Fewer than 8 boundary points or a failed fit.
     """
     p = np.asarray(boundary_points, dtype=np.float64).reshape(-1, 3)
-    p = p[np.all(np.isfinite(p), axis=1)]
+    finite = np.all(np.isfinite(p), axis=1)
+    vis = np.ones(len(p), dtype=bool) if visible is None else np.asarray(visible, dtype=bool).reshape(-1)
+    if len(vis) != len(p):
+        raise MeasurementError(f"measure_diameter: visible has {len(vis)} entries for {len(p)} boundary points")
+    p, vis = p[finite], vis[finite]
     if len(p) < 8:
         raise MeasurementError(f"diameter needs at least 8 boundary points, got {len(p)}")
-    centre, e1, e2, n = plane_frame(p, normal)
+    if int(vis.sum()) < 8:
+        raise MeasurementError(f"diameter needs at least 8 visible boundary points, got {int(vis.sum())}")
+    centre, e1, e2, n = plane_frame(p[vis], normal)
     q = p - centre
-    xy = np.column_stack([q @ e1, q @ e2])  # plane_coordinates(p, normal)
-    hull = hull_diameter(xy)
+    xy_all = np.column_stack([q @ e1, q @ e2])  # plane_coordinates(p, normal)
+    xy = xy_all[vis]
+    vis_share = float(vis.mean())
+    hull = hull_diameter(xy_all)
     (cx, cy, a, b, phi), w = fit_ellipse(xy, inner_k=inner_k, envelope_tol=envelope_tol_mm)
     ccx, ccy, rc = fit_circle(xy, w if w.sum() >= 3 else None)
-    on = w > 0
-    resid = _ellipse_resid(np.array([cx, cy, a, b, phi]), xy[on])
+    on_vis = w > 0
+    on = np.zeros(len(p), dtype=bool)
+    on[vis] = on_vis
+    resid = _ellipse_resid(np.array([cx, cy, a, b, phi]), xy[on_vis])
     fit_scale = float(np.sqrt(np.mean(resid**2))) if len(resid) else float("nan")
+    # the share of the directions around the fitted centre that the visible outline covers
+    bins = np.floor((np.arctan2(xy[:, 1] - cy, xy[:, 0] - cx) + np.pi) / (2 * np.pi) * _ARC_BINS).astype(int)
+    arc = float(np.unique(np.clip(bins, 0, _ARC_BINS - 1)).size) / _ARC_BINS
     major = 2 * a
+    circle_fallback = method == "ellipse" and visible is not None and arc < ellipse_min_visible
+    if circle_fallback:
+        major = 2 * rc
+        resid = np.hypot(xy[on_vis, 0] - ccx, xy[on_vis, 1] - ccy) - rc
+        fit_scale = float(np.sqrt(np.mean(resid**2))) if len(resid) else float("nan")
     guarded = False
-    if envelope_tol_mm and not (hull - 2 * envelope_tol_mm <= major <= 1.2 * hull):
+    # a visible arc shorter than half the outline spans a chord, not the diameter: the guard's upper
+    # bound widens by the chord's ratio to the diameter of a circle through that arc
+    upper = 1.2 * hull / float(np.sin(np.pi * min(max(arc, 0.05), 0.5)))
+    if envelope_tol_mm and not (hull - 2 * envelope_tol_mm <= major <= upper):
         # an ellipse well inside the outline's hull (drawn in by dents) or far beyond it (an unstable
         # fit to a short arc) is not trusted: the hull, less the half pixel its extreme boundary
         # points gain on each side, takes its place
@@ -319,6 +355,9 @@ def measure_diameter(
         fit_rms_mm=fit_scale,
         n_fit=int(on.sum()),
         hull_guard=guarded,
+        circle_fallback=circle_fallback,
+        visible_fraction=vis_share,
+        visible_arc=arc,
         ellipse=ellipse,
         circle=circle,
         on_ellipse=on,

@@ -19,8 +19,15 @@ def _frames(views: list[ViewMeasurement], kind: str, trait: str) -> tuple[float,
     return frames_uncertainty([getattr(v, f"{trait}_mm") for v in sel], [getattr(v, f"{trait}_u_mm") for v in sel])
 
 
+def _front_arc(views: list[ViewMeasurement]) -> float:
+    """The median visible outline arc of the measured front views (NaN when none states one)."""
+    arcs = [v.outline_visible_arc for v in views if v.view == "front" and math.isfinite(v.outline_visible_arc)]
+    return float(np.median(arcs)) if arcs else float("nan")
+
+
 def fuse_plant(
-    views: list[ViewMeasurement], *, fuse: str = "mean", plant_id: str | None = None, occluded_gap: float = 0.15
+    views: list[ViewMeasurement], *, fuse: str = "mean", plant_id: str | None = None, occluded_gap: float = 0.15,
+    min_front_arc: float = 0.5, disagree_k: float = 3.0, disagree_floor: float = 0.12,
 ) -> PlantMeasurement:
     """Fuse the view measurements of one plant.
 
@@ -29,6 +36,20 @@ def fuse_plant(
     are combined first, by their median. Each fused number carries a standard uncertainty (``diameter_u_mm``,
     ``thickness_u_mm``): the frames' mean's u with their spread, then the fusion rule's u with the
     views' disagreement, in quadrature (:func:`sunkit.measure.uncertainty.fused_uncertainty`).
+
+    Two rules come before ``fuse`` when both views measured a diameter, and the row says why in
+    ``diameter_source`` / ``diameter_reason``:
+
+    - **a mostly hidden front outline**: when the front view's visible outline arc
+      (``outline_visible_arc``) is below ``min_front_arc``, the side view's diameter is used
+      (reason ``front_outline_hidden``, flag ``front_outline_occluded``); an ellipse through
+      less than half the outline errs more than a side view does (tuning set: 3-8 % against 2.7 %).
+    - **views that disagree**: when ``|d_front - d_side| > disagree_k x sqrt(u_front² + u_side²)``
+      and more than ``disagree_floor`` of the larger diameter (a side view legitimately reads a
+      few per cent low), the row gets the flag ``views_disagree`` and the larger diameter is
+      used (reason ``views_disagree``): occlusion only ever shrinks a view's outline, and a
+      neighbour merged into the front mask is removed by its depth before this (flag
+      ``mask_depth_split``). A view without a finite u is judged by the floor alone.
 
     Parameters
     ----------
@@ -46,20 +67,34 @@ def fuse_plant(
     occluded_gap : float, keyword-only
         With ``fuse="front"``: when the side view's diameter exceeds the front view's by more than
         this fraction, the front outline is taken to be mostly hidden (occlusion only ever shrinks
-        a view's outline) and the side diameter is used; the row gets ``front_outline_occluded``.
+        a view's outline) and the side diameter is used; the row gets ``front_outline_occluded``
+        (reason ``side_larger``).
+    min_front_arc : float, keyword-only
+        Visible front outline arc, in [0, 1], below which the side view's diameter is used (0 = never).
+    disagree_k : float, keyword-only
+        Disagreement threshold in combined standard uncertainties (> 0).
+    disagree_floor : float, keyword-only
+        Relative disagreement floor, a fraction of the larger diameter (>= 0).
 
     Returns
     -------
     PlantMeasurement
-        ``view_diff_mm`` = side - front diameter, ``view_diff_pct`` relative to the front.
+        ``view_diff_mm`` = side - front diameter, ``view_diff_pct`` relative to the front;
+        ``diameter_source`` and ``diameter_reason`` say which value was taken and why.
 
     Raises
     ------
     ValidationError
-        Unknown ``fuse`` or views of different plants.
+        Unknown ``fuse``, views of different plants or thresholds out of range.
     """
     if fuse not in ("mean", "max", "front"):
         raise ValidationError(f"fuse_plant: fuse must be 'mean', 'max' or 'front', got {fuse!r}")
+    if not 0.0 <= min_front_arc <= 1.0:
+        raise ValidationError(f"fuse_plant: min_front_arc must be a fraction in [0, 1], got {min_front_arc}")
+    if not disagree_k > 0 or not disagree_floor >= 0:
+        raise ValidationError(
+            f"fuse_plant: disagree_k must be > 0 and disagree_floor >= 0, got {disagree_k} and {disagree_floor}"
+        )
     ids = {v.plant_id for v in views}
     if len(ids) > 1:
         raise ValidationError(f"fuse_plant: views of several plants given: {sorted(ids)}")
@@ -70,19 +105,29 @@ def fuse_plant(
     thick, u_thick = _frames(ok, "side", "thickness")
     avail = [d for d in (d_front, d_side) if math.isfinite(d)]
     extra_flags: list[str] = []
+    reason = ""
     if not avail:
-        diameter, source = float("nan"), "none"
+        diameter, source, reason = float("nan"), "none", "no_view"
     elif len(avail) == 1:
         diameter, source = avail[0], ("front" if math.isfinite(d_front) else "side")
-    elif fuse == "front":
-        diameter, source = d_front, "front"
-        if d_side > d_front * (1.0 + occluded_gap):
-            diameter, source = d_side, "side"
-            extra_flags.append("front_outline_occluded")
-    elif fuse == "mean":
-        diameter, source = float(np.mean(avail)), "mean"
+        reason = "only_front" if source == "front" else "only_side"
     else:
-        diameter, source = (d_side, "side") if d_side > d_front else (d_front, "front")
+        diameter, source, reason = _two_views(d_front, d_side, fuse, occluded_gap)
+        u_both = math.sqrt(u_front**2 + u_side**2)
+        gap = abs(d_front - d_side)
+        if gap > disagree_floor * max(d_front, d_side) and not (math.isfinite(u_both) and gap <= disagree_k * u_both):
+            extra_flags.append("views_disagree")
+            if d_side > d_front:  # the front outline is taken as hidden
+                diameter, source = d_side, "side"
+                reason = reason if reason == "side_larger" else "views_disagree"
+            else:
+                diameter, source, reason = d_front, "front", "views_disagree"
+        arc = _front_arc(ok)
+        if math.isfinite(arc) and arc < min_front_arc:
+            diameter, source, reason = d_side, "side", "front_outline_hidden"
+        if source == "side" and (reason in ("front_outline_hidden", "side_larger") or d_side > d_front * (
+                1.0 + occluded_gap) or "views_disagree" in extra_flags):
+            extra_flags.append("front_outline_occluded")
     diff = d_side - d_front if (math.isfinite(d_side) and math.isfinite(d_front)) else float("nan")
     pct = 100.0 * diff / d_front if math.isfinite(diff) and d_front > 0 else float("nan")
     flags = ";".join([f"{v.view}:{f}" for v in views for f in v.flags.split(";") if f] + extra_flags)
@@ -100,4 +145,17 @@ def fuse_plant(
         n_views=len(ok),
         fuse=fuse,
         flags=flags,
+        diameter_source=source,
+        diameter_reason=reason,
     )
+
+
+def _two_views(d_front: float, d_side: float, fuse: str, occluded_gap: float) -> tuple[float, str, str]:
+    """The fusion rule ``fuse`` on two finite view diameters: (diameter, source, reason)."""
+    if fuse == "front":
+        if d_side > d_front * (1.0 + occluded_gap):
+            return d_side, "side", "side_larger"
+        return d_front, "front", "fuse_front"
+    if fuse == "mean":
+        return float(np.mean([d_front, d_side])), "mean", "fuse_mean"
+    return (d_side, "side", "fuse_max") if d_side > d_front else (d_front, "front", "fuse_max")

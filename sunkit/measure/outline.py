@@ -11,7 +11,7 @@ import numpy as np
 
 from sunkit.cloud.project import mask_boundary_px, polygon_boundary_px
 
-__all__ = ["class_polygons", "region_boundary_px", "outline_occlusion"]
+__all__ = ["class_polygons", "region_boundary_px", "outline_occlusion", "outline_occlusion_points"]
 
 
 def class_polygons(polygons, cls: int) -> list[np.ndarray] | None:
@@ -99,17 +99,69 @@ def region_boundary_px(
     return uv[keep] - (ox, oy)
 
 
+def outline_occlusion_points(
+    depth_mm: np.ndarray, mask: np.ndarray, uv: np.ndarray, z_mm: np.ndarray, *, margin_mm: float,
+    steps_px: tuple[float, ...] = (3.0, 6.0), skip: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per outline point: does a nearer surface hide it, and is there no depth beside it?
+
+    For each outline point the depth is read ``steps_px`` outside it, along the direction from the
+    mask's centroid through the point (pixels inside the mask, or inside ``skip``, are skipped). The
+    point is *hidden* when one of those depths is nearer than the region's own depth there by more
+    than ``margin_mm`` (a leaf, a stem or a neighbour's head in front of the disc), and *unknown*
+    when none of them is a valid depth (an occluder nearer than the sensor's range, a depth hole, or
+    a background beyond the range).
+
+    Parameters
+    ----------
+    depth_mm : (H, W) float
+        Depth image, mm (0 or NaN = no depth).
+    mask : (H, W) bool
+        The region, in the same frame.
+    uv : (K, 2) float
+        Outline points (u, v), pixels in the same frame.
+    z_mm : (K,) float
+        The region's depth (camera z) at each outline point, mm.
+    margin_mm : float
+        How much nearer an occluder must be.
+    steps_px : tuple of float, keyword-only
+        Distances outside the outline at which the depth is read, pixels.
+    skip : (H, W) bool or None, keyword-only
+        Further pixels that are not read (e.g. the other class mask of the same head).
+
+    Returns
+    -------
+    hidden, unknown : (K,) bool
+        Per outline point (a point is never both).
+    """
+    k = len(uv)
+    if k == 0 or not mask.any():
+        return np.zeros(k, bool), np.zeros(k, bool)
+    h, w = depth_mm.shape
+    ys, xs = np.nonzero(mask)
+    d = np.asarray(uv, np.float64) - (xs.mean(), ys.mean())
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+    inside = mask if skip is None else (mask | skip)
+    hidden = np.zeros(k, bool)
+    unknown = np.ones(k, bool)
+    for step in steps_px:
+        q = np.rint(uv + step * d).astype(np.int64)
+        q[:, 0] = q[:, 0].clip(0, w - 1)
+        q[:, 1] = q[:, 1].clip(0, h - 1)
+        z_out = depth_mm[q[:, 1], q[:, 0]]
+        ok = np.isfinite(z_out) & (z_out > 0) & ~inside[q[:, 1], q[:, 0]]
+        unknown &= ~ok
+        hidden |= ok & (z_out < np.asarray(z_mm) - margin_mm)
+    return hidden, unknown & ~hidden
+
+
 def outline_occlusion(
     depth_mm: np.ndarray, mask: np.ndarray, uv: np.ndarray, z_mm: np.ndarray, *, margin_mm: float,
     steps_px: tuple[float, ...] = (3.0, 6.0),
 ) -> tuple[float, float]:
     """Shares of a region's outline that a nearer surface hides, and that have no depth beside them.
 
-    For each outline point the depth is read ``steps_px`` outside it, along the direction from the
-    mask's centroid through the point (pixels inside the mask are skipped). The point is *hidden*
-    when one of those depths is nearer than the region's own depth there by more than
-    ``margin_mm`` (a leaf or a stem in front of the disc), and *unknown* when none of them is a
-    valid depth (an occluder nearer than the sensor's range, or a depth hole).
+    The shares of :func:`outline_occlusion_points` (the per-point test).
 
     Parameters
     ----------
@@ -131,18 +183,5 @@ def outline_occlusion(
     """
     if len(uv) == 0 or not mask.any():
         return 0.0, 0.0
-    h, w = depth_mm.shape
-    ys, xs = np.nonzero(mask)
-    d = np.asarray(uv, np.float64) - (xs.mean(), ys.mean())
-    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
-    hidden = np.zeros(len(uv), bool)
-    unknown = np.ones(len(uv), bool)
-    for step in steps_px:
-        q = np.rint(uv + step * d).astype(np.int64)
-        q[:, 0] = q[:, 0].clip(0, w - 1)
-        q[:, 1] = q[:, 1].clip(0, h - 1)
-        z_out = depth_mm[q[:, 1], q[:, 0]]
-        ok = np.isfinite(z_out) & (z_out > 0) & ~mask[q[:, 1], q[:, 0]]
-        unknown &= ~ok
-        hidden |= ok & (z_out < np.asarray(z_mm) - margin_mm)
+    hidden, unknown = outline_occlusion_points(depth_mm, mask, uv, z_mm, margin_mm=margin_mm, steps_px=steps_px)
     return float(hidden.mean()), float(unknown.mean())

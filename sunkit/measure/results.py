@@ -45,6 +45,15 @@ class DiameterResult:
         Outline points on the fitted outer ellipse.
     hull_guard : bool
         The ellipse's major axis disagreed with the outline's hull and the hull replaced it.
+    circle_fallback : bool
+        Too little of the outline was visible for the ellipse's major axis: the circle fitted to
+        the visible arc gave ``diameter_mm`` (``ellipse`` method only).
+    visible_fraction : float
+        Share of the boundary points that entered the fits (the rest were hidden by a nearer
+        surface), in [0, 1].
+    visible_arc : float
+        Share of the directions around the fitted ellipse's centre (5 degree sectors) that the
+        fitted points cover, in [0, 1]: about 1 minus the share of the disc's outline hidden.
     ellipse, circle : Ellipse3D, Circle3D or None
         The fitted ellipse and circle in the camera frame (not in ``to_dict``).
     on_ellipse : (n_boundary,) bool or None
@@ -63,6 +72,9 @@ class DiameterResult:
     fit_rms_mm: float = NAN
     n_fit: int = 0
     hull_guard: bool = False
+    circle_fallback: bool = False
+    visible_fraction: float = 1.0
+    visible_arc: float = 1.0
     ellipse: Ellipse3D | None = field(default=None, repr=False, compare=False)
     circle: Circle3D | None = field(default=None, repr=False, compare=False)
     on_ellipse: np.ndarray | None = field(default=None, repr=False, compare=False)
@@ -142,7 +154,9 @@ class ViewMeasurement:
         ``;``-joined quality flags (``too_few_points``, ``low_depth_fill``, ``mask_touches_border``,
         ``implausible_diameter``, ``implausible_thickness``, ``no_edge_visible``,
         ``axis_from_band``, ``band_axis_inconsistent``, ``band_radius_from_silhouette``,
-        ``thickness_withheld_few_band_points``, ``thickness_withheld_boundary_hidden``); empty when none.
+        ``thickness_withheld_few_band_points``, ``thickness_withheld_boundary_hidden``,
+        ``outline_occluded``, ``outline_circle_fit``, ``mask_depth_split``, ...; the full list with
+        their meaning: ``sunkit.report.FLAG_TEXT``); empty when none.
     tilt_camera_deg : float
         Angle between the head axis (disc normal) and the camera's optical axis.
     tilt_horizontal_deg : float
@@ -156,6 +170,19 @@ class ViewMeasurement:
         Side view: fitted band radius.
     fill_fraction : float
         Fraction of mask pixels with valid depth.
+    outline_hidden_fraction : float
+        Share of the measured outline that a nearer surface hides
+        (:func:`sunkit.measure.outline.outline_occlusion_points`; front: the disc outline, left out
+        of the ellipse fit; side: the band outline, left out of the thickness fit), in [0, 1];
+        NaN when not evaluated.
+    outline_visible_arc : float
+        Front view: the share of the directions around the fitted disc centre (5 degree sectors)
+        that the fitted, visible outline covers, in [0, 1] (about 1 minus the share of the disc's
+        outline hidden); NaN when not evaluated.
+    mask_split_fraction : float
+        Share of the measured mask removed as lying at another depth than the head (a touching
+        neighbour's head, :func:`sunkit.measure.occlusion.depth_split`; flag ``mask_depth_split``),
+        in [0, 1]; 0 when nothing was removed, NaN when not evaluated.
     method : str
         Short description of the chain (boundary / diameter / thickness methods).
     params : dict
@@ -184,6 +211,9 @@ class ViewMeasurement:
     ellipse_minor_mm: float = NAN
     radius_mm: float = NAN
     fill_fraction: float = NAN
+    outline_hidden_fraction: float = NAN
+    outline_visible_arc: float = NAN
+    mask_split_fraction: float = NAN
     method: str = ""
     params: dict = field(default_factory=dict, repr=False, compare=False)
     geometry: MeasuredGeometry | None = field(default=None, repr=False, compare=False)
@@ -264,7 +294,15 @@ class PlantMeasurement:
     fuse : str
         ``front``, ``mean`` or ``max``.
     flags : str
-        Union of the views' flags, prefixed by view (``front:low_depth_fill``).
+        Union of the views' flags, prefixed by view (``front:low_depth_fill``), then the fusion's
+        own (``front_outline_occluded``, ``views_disagree``).
+    diameter_source : str
+        Where ``diameter_mm`` came from: ``front``, ``side``, ``mean`` or ``none``.
+    diameter_reason : str
+        Why (:func:`sunkit.measure.fuse_plant`): ``fuse_front``, ``fuse_mean``, ``fuse_max`` (the
+        rule), ``only_front``, ``only_side``, ``no_view``, ``side_larger`` (the front outline is
+        taken as hidden), ``front_outline_hidden`` (the front outline's visible arc is too short)
+        or ``views_disagree`` (the larger of two disagreeing views).
     """
 
     plant_id: str
@@ -279,6 +317,8 @@ class PlantMeasurement:
     n_views: int = 0
     fuse: str = "mean"
     flags: str = ""
+    diameter_source: str = ""
+    diameter_reason: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         """One ``plants.csv`` row."""

@@ -58,7 +58,8 @@ def measure_side(run: ViewWindow) -> dict:
         ``radius_mm`` (the band surface's radius, NaN without one), ``diameter_u_mm`` and
         ``thickness_u_mm`` (standard uncertainties, mm), ``geometry`` (the fitted band, its planes,
         outline and axis, :class:`sunkit.measure.geometry.MeasuredGeometry`) and ``n_sectors``
-        (thickness sectors used; not a field of :class:`sunkit.measure.ViewMeasurement`).
+        (thickness sectors used; not a field of :class:`sunkit.measure.ViewMeasurement`) and
+        ``outline_hidden_fraction`` (the share of the band outline a nearer surface hides).
 
     Raises
     ------
@@ -103,6 +104,7 @@ def measure_side(run: ViewWindow) -> dict:
     cam, hor = disc_tilt(axis)
     run.check_plausible(diameter, thick)
     budgets = _side_budgets(run, pts, band, axis, res, thick, diameter, source)
+    geometry = side_geometry(run, pts, bnd, band, axis, res, tol, rays is not None, budgets)
     return dict(
         diameter_mm=diameter,
         thickness_mm=thick,
@@ -113,7 +115,8 @@ def measure_side(run: ViewWindow) -> dict:
         axis_source=source,
         radius_mm=float(band.radius_mm) if band is not None else float("nan"),
         n_sectors=n_sec,
-        geometry=side_geometry(run, pts, bnd, band, axis, res, tol, rays is not None, budgets),
+        outline_hidden_fraction=geometry.outline_hidden_fraction,
+        geometry=geometry,
     )
 
 

@@ -22,6 +22,12 @@ Front view, diameter D (the major axis of the ellipse fitted to the outer disc o
 - ``fit_mm`` = r · √(8 / n): fit residuals. r is the RMS radial residual of the n outline points on
   the fitted ellipse; a semi-axis fitted to n points of residual r has a standard error of about
   r √(2 / n), and D is twice it.
+- ``hidden_mm`` = ``u_hidden_outline`` · D · h / (1 - h): occlusion. h is the share of the outline
+  that a nearer surface hides (left out of the fit, ``MeasureConfig.exclude_hidden_outline``); the
+  shorter the visible arc, the less it fixes the ellipse's major axis (and below
+  ``ellipse_min_visible`` the circle through the arc, a few per cent below the major axis of an
+  elliptical disc, takes its place). Absent without hidden outline; ``u_hidden_outline`` (0.03) was
+  fixed on front views of the tuning set with a nearer occluder painted over 5-65 % of the outline.
 
 Side view, rim thickness T (the distance of the band's front and back boundary planes):
 
@@ -101,6 +107,7 @@ def front_diameter_budget(
     n_points: int,
     fit_rms_mm: float,
     n_fit: int,
+    hidden_fraction: float = 0.0,
     config,
 ) -> dict[str, float]:
     """Uncertainty budget of a front view's disc diameter (module docstring: the terms).
@@ -123,13 +130,17 @@ def front_diameter_budget(
         RMS radial residual of the outline points on the fitted ellipse, mm.
     n_fit : int
         Outline points on the fitted ellipse.
+    hidden_fraction : float, keyword-only
+        h: share of the outline hidden by a nearer surface and left out of the fit, in [0, 1)
+        (0 = none; NaN counts as 0).
     config : MeasureConfig
-        Supplies ``u_edge_disc_px`` and ``u_depth_corr_px``.
+        Supplies ``u_edge_disc_px``, ``u_depth_corr_px`` and ``u_hidden_outline``.
 
     Returns
     -------
     dict of str to float
-        ``boundary_mm``, ``depth_mm``, ``fit_mm`` and their quadrature sum ``u_mm``, mm.
+        ``boundary_mm``, ``depth_mm``, ``fit_mm``, ``hidden_mm`` (only when ``hidden_fraction`` > 0)
+        and their quadrature sum ``u_mm``, mm.
 
     Examples
     --------
@@ -141,13 +152,17 @@ def front_diameter_budget(
     (0.1414, 0.0333, 0.05)
     """
     px_mm = depth_mm / fx_px
+    h = min(float(hidden_fraction), 0.95) if math.isfinite(hidden_fraction) and hidden_fraction > 0 else 0.0
     cos_i = max(math.cos(math.radians(tilt_deg)), 0.2) if math.isfinite(tilt_deg) else 1.0
-    return combine({
+    terms = {
         "boundary_mm": math.sqrt(2.0) * config.u_edge_disc_px * px_mm,
         "depth_mm": diameter_mm / depth_mm * depth_noise_mm / cos_i
         * math.sqrt(config.u_depth_corr_px / max(n_points, 1)),
         "fit_mm": fit_rms_mm * math.sqrt(8.0 / max(n_fit, 1)),
-    })
+    }
+    if h > 0:
+        terms["hidden_mm"] = config.u_hidden_outline * diameter_mm * h / (1.0 - h)
+    return combine(terms)
 
 
 def _sin_psi(axis: np.ndarray, centre_mm: np.ndarray) -> float:

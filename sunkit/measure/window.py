@@ -134,6 +134,7 @@ class ViewWindow:
         self.n_points = 0
         self.fill_fraction = float("nan")
         self._boundary: dict[int, np.ndarray] = {}
+        self._mask_outline: set[int] = set()  # classes whose outline comes from the mask, not polygons
 
     def flag(self, name: str) -> None:
         """Raise the quality flag ``name`` (once)."""
@@ -201,6 +202,24 @@ class ViewWindow:
         ring = inliers & ~cv2.erode(inliers.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
         return back_project(self.depth, ring, self.intr)
 
+    def replace_mask(self, cls: int, mask: np.ndarray) -> None:
+        """Replace class ``cls``'s mask by a part of it (e.g. after a depth split).
+
+        The class's outline is then taken from the new mask's pixel cracks: its label polygons
+        outline the old region.
+
+        Parameters
+        ----------
+        cls : int
+            Class index.
+        mask : (h, w) bool
+            The new mask, in the window.
+        """
+        self.masks = self.masks.copy()
+        self.masks[cls] = mask
+        self._mask_outline.add(cls)
+        self._boundary.pop(cls, None)
+
     def boundary(self, mask: np.ndarray, cls: int) -> np.ndarray:
         """(K, 2) float64 sub-pixel outline (u, v) of class ``cls`` in the window (computed once).
 
@@ -208,7 +227,7 @@ class ViewWindow:
         (:func:`sunkit.measure.outline.region_boundary_px`).
         """
         if cls not in self._boundary:
-            polys = class_polygons(self.polygons, cls)
+            polys = None if cls in self._mask_outline else class_polygons(self.polygons, cls)
             self._boundary[cls] = region_boundary_px(mask, polys, offset_px=self.cfg.boundary_offset_px,
                                                      image_size=self.image_size, origin=self.origin)
         return self._boundary[cls]

@@ -1,0 +1,152 @@
+"""Measuring through occlusion: hidden outline left out of the fit, touching neighbours split by depth,
+and a fusion that says why it took a view."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_measure_helpers import front_head, occluded_front
+
+from sunkit.errors import ValidationError
+from sunkit.io import Capture
+from sunkit.measure import MeasureConfig, ViewMeasurement, fuse_plant, measure_view
+from sunkit.measure.outline import outline_occlusion, outline_occlusion_points, region_boundary_px
+
+
+def _leaf(share: float, leaf_depth: int = 400):
+    """The 200 mm front disc at 600 mm with a nearer half-plane leaf over ``share`` of its outline (by angle)."""
+    cap, masks = front_head()
+    depth = cap.depth.copy()
+    depth[depth == 0] = 1500  # a background behind the head
+    ys, xs = np.nonzero(masks[0])
+    cx, cy, r = xs.mean(), ys.mean(), np.sqrt(len(xs) / np.pi)
+    u, v = np.meshgrid(np.arange(depth.shape[1]), np.arange(depth.shape[0]))
+    n = np.array([np.cos(0.7), np.sin(0.7)])
+    leaf = (u - cx) * n[0] + (v - cy) * n[1] > r * np.cos(np.pi * share)
+    depth[leaf] = leaf_depth
+    masks = masks.copy()
+    masks[:, leaf] = False
+    return Capture(cap.color, depth, cap.intrinsics, plant_id="t", view=None), masks
+
+
+def test_outline_occlusion_points_marks_the_points_beside_the_leaf():
+    cap, masks = occluded_front(400)
+    uv = region_boundary_px(masks[0])
+    hidden, unknown = outline_occlusion_points(cap.depth.astype(float), masks[0], uv, np.full(len(uv), 600.0),
+                                               margin_mm=30.0)
+    assert hidden.shape == unknown.shape == (len(uv),) and not (hidden & unknown).any()
+    cut = uv[:, 0].min() + 0.3 * np.ptp(uv[:, 0])  # the leaf covers the left 30 % of the disc
+    assert hidden[uv[:, 0] > cut + 3].sum() == 0 and hidden[uv[:, 0] < cut - 1].mean() > 0.6
+    frac = outline_occlusion(cap.depth.astype(float), masks[0], uv, np.full(len(uv), 600.0), margin_mm=30.0)
+    assert frac == (pytest.approx(hidden.mean()), pytest.approx(unknown.mean()))
+
+
+@pytest.mark.parametrize("share", [0.3, 0.45])
+def test_front_diameter_through_a_leaf_stays_true(share):
+    cap, masks = _leaf(share)
+    vm = measure_view(cap, masks, view="front")
+    assert vm.ok and "outline_occluded" in vm.flags.split(";")
+    assert vm.diameter_mm == pytest.approx(200.0, rel=0.01)
+    assert vm.outline_visible_arc == pytest.approx(1.0 - share, abs=0.06)
+    assert 0.15 < vm.outline_hidden_fraction < 0.5
+    budget = vm.geometry.budgets["diameter"]
+    assert budget["hidden_mm"] == pytest.approx(0.03 * vm.diameter_mm * (1 - vm.outline_visible_arc)
+                                                / vm.outline_visible_arc)
+    assert abs(vm.diameter_mm - 200.0) <= 2 * vm.diameter_u_mm
+    # with the hidden arc in the fit, the leaf's edge draws the ellipse in
+    old = measure_view(cap, masks, view="front", config=MeasureConfig(exclude_hidden_outline=False))
+    assert abs(old.diameter_mm - 200.0) > 4.0
+    assert "hidden_mm" not in old.geometry.budgets["diameter"]
+
+
+def test_front_view_with_most_of_its_outline_hidden_fails_with_its_reason():
+    cap, masks = _leaf(0.72)
+    vm = measure_view(cap, masks, view="front")
+    assert not vm.ok and "outline_mostly_hidden" in vm.flags.split(";")
+    assert "of the disc outline is visible" in vm.error and "min_visible_outline" in vm.error
+    # a circle through the visible arc when asked for one below a visible share
+    cap, masks = _leaf(0.45)
+    vm = measure_view(cap, masks, view="front", config=MeasureConfig(ellipse_min_visible=0.7))
+    assert vm.ok and "outline_circle_fit" in vm.flags.split(";")
+    assert vm.diameter_mm == pytest.approx(vm.circle_diameter_mm) == pytest.approx(200.0, rel=0.01)
+
+
+def _neighbour(depth_units: int, dx: int = 75, r_px: int = 32):
+    """The front disc (radius 50 px at 600 mm) with a neighbour's disc of ``r_px`` touching it, at another depth."""
+    cap, masks = front_head()
+    h, w = cap.depth.shape
+    v, u = np.mgrid[0:h, 0:w]
+    blob = (u - ((w - 1) / 2 + dx)) ** 2 + (v - (h - 1) / 2) ** 2 <= r_px**2
+    depth = cap.depth.copy()
+    near = depth_units < 600
+    put = blob if near else blob & ~masks[0]  # a farther neighbour is hidden by the disc
+    depth[put] = depth_units
+    m = masks.copy()
+    m[0] |= put
+    if near:
+        m[1] &= ~put
+    return Capture(cap.color, depth, cap.intrinsics, plant_id="t"), m, put.sum() / m[0].sum()
+
+
+@pytest.mark.parametrize("depth_units", [450, 800])
+def test_touching_neighbour_at_another_depth_is_split_off(depth_units):
+    cap, masks, share = _neighbour(depth_units)
+    assert 0.1 < share < 0.4
+    vm = measure_view(cap, masks, view="front")
+    assert vm.ok and "mask_depth_split" in vm.flags.split(";")
+    assert vm.mask_split_fraction == pytest.approx(share, abs=0.02)
+    assert vm.diameter_mm == pytest.approx(200.0, rel=0.015)
+    # a nearer neighbour hides the disc's outline where they touch; a farther one does not
+    assert (vm.outline_hidden_fraction > 0.05) == (depth_units < 600)
+    merged = measure_view(cap, masks, view="front", config=MeasureConfig(depth_split_margin_mm=0.0))
+    assert "mask_depth_split" not in merged.flags.split(";")
+    assert merged.diameter_mm > 215.0 or not merged.ok
+
+
+def test_a_clean_disc_is_not_split():
+    vm = measure_view(*front_head(noise=1.0), view="front")
+    assert vm.ok and "mask_depth_split" not in vm.flags.split(";") and vm.mask_split_fraction == 0.0
+    assert vm.outline_hidden_fraction == 0.0 and vm.outline_visible_arc == 1.0
+
+
+def test_occlusion_settings_are_validated():
+    for bad in (dict(min_visible_outline=1.5), dict(ellipse_min_visible=-0.1), dict(depth_split_margin_mm=-1.0),
+                dict(depth_split_jump_mm=0.0), dict(depth_split_min_share=2.0), dict(exclude_hidden_outline="yes"),
+                dict(u_hidden_outline=-0.01)):
+        with pytest.raises(ValidationError, match=next(iter(bad))):
+            MeasureConfig(**bad)
+
+
+def _views(d_front, u_front, d_side, u_side, arc=1.0):
+    front = ViewMeasurement("p", "front", diameter_mm=d_front, diameter_u_mm=u_front, outline_visible_arc=arc)
+    side = ViewMeasurement("p", "side", diameter_mm=d_side, diameter_u_mm=u_side, thickness_mm=30.0,
+                           thickness_u_mm=1.0)
+    return [front, side]
+
+
+def test_fuse_flags_views_that_disagree_and_takes_the_larger():
+    pm = fuse_plant(_views(300.0, 1.0, 200.0, 8.0), fuse="front")  # a front 50 % above its side view
+    assert "views_disagree" in pm.flags.split(";")
+    assert pm.diameter_mm == 300.0 and (pm.diameter_source, pm.diameter_reason) == ("front", "views_disagree")
+    assert pm.diameter_u_mm > 40.0  # the disagreement is in the u
+    pm = fuse_plant(_views(200.0, 1.0, 235.0, 2.0), fuse="front")  # side 17.5 % above: the front is hidden
+    assert {"views_disagree", "front_outline_occluded"} <= set(pm.flags.split(";")) and pm.diameter_mm == 235.0
+    assert pm.diameter_source == "side"
+    # within the floor (a side view reads a little low) or within the combined u: no flag
+    for views in (_views(200.0, 0.3, 185.0, 0.5), _views(200.0, 10.0, 170.0, 10.0)):
+        pm = fuse_plant(views, fuse="front")
+        assert "views_disagree" not in pm.flags and pm.diameter_mm == 200.0 and pm.diameter_reason == "fuse_front"
+    with pytest.raises(ValidationError, match="disagree_k"):
+        fuse_plant(_views(200.0, 1.0, 190.0, 1.0), disagree_k=0.0)
+
+
+def test_fuse_leans_on_the_side_view_when_the_front_outline_is_mostly_hidden():
+    pm = fuse_plant(_views(185.0, 3.0, 192.0, 8.0, arc=0.45), fuse="front")
+    assert pm.diameter_mm == 192.0 and (pm.diameter_source, pm.diameter_reason) == ("side", "front_outline_hidden")
+    assert "front_outline_occluded" in pm.flags.split(";")
+    pm = fuse_plant(_views(185.0, 3.0, 192.0, 8.0, arc=0.45), fuse="mean")
+    assert pm.diameter_mm == 192.0 and pm.diameter_reason == "front_outline_hidden"
+    pm = fuse_plant(_views(185.0, 3.0, 192.0, 8.0, arc=0.7), fuse="front")
+    assert pm.diameter_mm == 185.0 and pm.diameter_reason == "fuse_front" and pm.flags == ""
+    only = fuse_plant(_views(185.0, 3.0, 192.0, 8.0, arc=0.45)[:1], fuse="front")
+    assert only.diameter_mm == 185.0 and only.diameter_reason == "only_front"
