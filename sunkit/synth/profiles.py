@@ -3,7 +3,11 @@
 A profile is a frozen dataclass of (low, high) ranges and probabilities. ``default`` spans the
 ranges of real plants and field captures; ``easy`` narrows them (little occlusion, straight
 views, mild noise) for demos and debugging; ``hard`` widens them (strong droop, heavy occlusion,
-more noise) for stress tests.
+more noise) for stress tests. ``field`` keeps the default ranges and turns on the field scene
+(:func:`sunkit.synth.scene.build_plant`): neighbouring plants with visible heads behind, beside and
+in front of the target, and a leaf in front of the target's disc in a share of the scenes. The
+field-scene fields (:data:`FIELD_KEYS`) are zero in the other profiles: their scenes draw nothing
+for them and their ``to_dict`` leaves them out.
 """
 
 from __future__ import annotations
@@ -12,7 +16,7 @@ from dataclasses import asdict, dataclass, replace
 
 from sunkit.errors import ValidationError
 
-__all__ = ["Profile", "PROFILES", "get_profile"]
+__all__ = ["Profile", "PROFILES", "FIELD_KEYS", "get_profile"]
 
 Range = tuple[float, float]
 
@@ -63,10 +67,37 @@ class Profile:
     exposure: Range = (0.75, 1.3)
     noise_scale: Range = (0.8, 1.3)  # multiplies the sensor's axial noise
     val_fraction: float = 0.1
+    # field scene (all zero = off): neighbouring heads and a leaf in front of the target
+    n_neighbour_heads: tuple[int, int] = (0, 0)  # neighbouring plants with a visible head
+    neighbour_overlap_prob: float = 0.0  # a neighbour overlaps the target in the image of its reference camera
+    neighbour_near_prob: float = 0.0  # the first neighbour is nearer the reference camera than the target
+    neighbour_behind_mm: Range = (0.0, 0.0)  # depth behind the target along the reference view (negative: nearer)
+    neighbour_near_mm: Range = (0.0, 0.0)  # how much nearer than the target a near neighbour is
+    occluder_prob: float = 0.0  # a scene gets a leaf in front of the target's disc in one of its views
+    occluder_hidden_frac: Range = (0.0, 0.0)  # share of the target's disc outline that leaf aims to hide
+    max_hidden_frac: float = 0.0  # most of the outline neighbours and leaf may hide together, in any view
+
+    @property
+    def field_scene(self) -> bool:
+        """Whether the profile draws neighbouring heads or a leaf in front of the target."""
+        return self.n_neighbour_heads[1] > 0 or self.occluder_prob > 0.0
 
     def to_dict(self) -> dict:
-        """Plain dict (tuples become lists) for ``synth_params.json``."""
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+        """Plain dict (tuples become lists) for ``synth_params.json``.
+
+        The field-scene fields are left out of a profile that does not use the field scene
+        (:attr:`field_scene` false), so its ``synth_params.json`` is that of a generator without them.
+        """
+        d = asdict(self)
+        if not self.field_scene:
+            for k in FIELD_KEYS:
+                d.pop(k)
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+
+
+#: the :class:`Profile` fields of the field scene (zero in ``default``, ``easy`` and ``hard``)
+FIELD_KEYS = ("n_neighbour_heads", "neighbour_overlap_prob", "neighbour_near_prob", "neighbour_behind_mm",
+              "neighbour_near_mm", "occluder_prob", "occluder_hidden_frac", "max_hidden_frac")
 
 
 PROFILES: dict[str, Profile] = {
@@ -96,6 +127,18 @@ PROFILES: dict[str, Profile] = {
         distance_mm=(600.0, 1200.0),
         noise_scale=(1.2, 1.8),
         n_distractor_leaves=(3, 10),
+    ),
+    "field": replace(
+        Profile(),
+        name="field",
+        n_neighbour_heads=(1, 4),
+        neighbour_overlap_prob=0.5,
+        neighbour_near_prob=0.3,
+        neighbour_behind_mm=(-100.0, 900.0),
+        neighbour_near_mm=(150.0, 450.0),
+        occluder_prob=0.35,
+        occluder_hidden_frac=(0.05, 0.33),
+        max_hidden_frac=1.0 / 3.0,
     ),
 }
 

@@ -152,11 +152,15 @@ class PlantRenderer:
         self.N = np.concatenate(norms).astype(np.float32)
         self.attr = np.concatenate([self.C, self.UV, self.N], 1)  # [n_vertices, 8]
         thin = {"petals", "leaves", "bracts", "distractors"}
-        self.thin = np.array([p.name in thin for p in plant.parts])
+        n_base = len(PART_NAMES)  # parts after these (field scenes) are thin by their material
+        self.thin = np.array([p.name in thin if i < n_base else p.material in ("petal", "bract", "leaf")
+                              for i, p in enumerate(plant.parts)])
         self.tri_offset = np.asarray(tri_off, np.int64)
         self.materials = mats
         self.n_triangles = t_off
         self.florets = FloretField(plant.head)
+        # a neighbouring head's disc (field scenes) has its own florets and colours
+        self.part_florets = {nb.first_part: FloretField(nb.head) for nb in plant.neighbours}
 
     def cast(self, pose: ViewPose, preset: CameraPreset, window: tuple[int, int, int, int] | None = None) -> dict:
         """Cast one ray per pixel (of ``window`` ``(x0, y0, w, h)`` px when given, else of the whole
@@ -292,7 +296,7 @@ class PlantRenderer:
                 continue
             a, q, p = albedo[m], uv[m], P[m]
             if mat == "disc":
-                out[m] = self.florets.albedo(q)
+                out[m] = self.part_florets.get(part_id, self.florets).albedo(q)
             elif mat == "petal":
                 veins = 1.0 - 0.18 * np.abs(np.cos(np.pi * q[:, 1] * 4.5)) ** 6
                 base = 0.72 + 0.28 * np.clip(q[:, 0] / 0.25, 0, 1)

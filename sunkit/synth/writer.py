@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import open3d as o3d
 import pandas as pd
 from tqdm import tqdm
 
@@ -39,13 +40,14 @@ from sunkit.io import (
     write_samples,
 )
 from sunkit.synth.camera import MIXED_WEIGHTS, PRESETS, CameraPreset, ViewPose, choose_preset, sample_view
-from sunkit.synth.head import HeadParams, sample_head
+from sunkit.synth.head import N_SECTORS, HeadParams, sample_head
 from sunkit.synth.profiles import Profile, get_profile
 from sunkit.synth.render import Lighting, PlantRenderer, RenderOutput, sample_lighting
-from sunkit.synth.scene import Plant, build_plant, head_axis
+from sunkit.synth.scene import HEAD_PARTS, FieldViews, Plant, build_plant, head_axis
 from sunkit.synth.sensor import DepthSensor, apply_depth_sensor
 
-__all__ = ["CalliperModel", "SynthView", "SynthPlant", "PlantScene", "plant_scene", "synthesize_plant", "generate_dataset", "VIEWS"]
+__all__ = ["CalliperModel", "SynthView", "SynthPlant", "PlantScene", "plant_scene", "synthesize_plant", "generate_dataset",
+           "field_view_stats", "VIEWS"]
 
 log = logging.getLogger(__name__)
 VIEWS = ("front", "side")
@@ -83,6 +85,7 @@ class SynthView:
     sensor: DepthSensor
     render: RenderOutput
     depth: np.ndarray  # (H, W) uint16 sensor units
+    field: dict | None = None  # field scenes: what the view shows besides the target (field_view_stats)
 
     def intrinsics(self) -> Intrinsics:
         """The contract intrinsics of this view."""
@@ -151,7 +154,9 @@ def plant_scene(seed: int, index: int, *, camera: str = "mixed", profile: str | 
     """
     prof = get_profile(profile) if isinstance(profile, str) else profile
     ss = np.random.SeedSequence(int(seed), spawn_key=(int(index),))
-    geo, cam, sens, cal, spl = (np.random.default_rng(s) for s in ss.spawn(5))
+    # a field scene draws from a sixth stream: the first five (and so the target plant) are unchanged
+    streams = [np.random.default_rng(s) for s in ss.spawn(6 if prof.field_scene else 5)]
+    geo, cam, sens, cal, spl = streams[:5]
     head: HeadParams = sample_head(geo, prof)
     axis, tilt = head_axis(geo, prof)
     preset = choose_preset(cam, camera).scaled(image_scale)
@@ -159,7 +164,9 @@ def plant_scene(seed: int, index: int, *, camera: str = "mixed", profile: str | 
     extent = head.diameter_mm
     poses = [sample_view(cam, v, axis, preset, prof, extent_mm=extent, ground_z_mm=ground_z) for v in VIEWS]
     dirs = [p.C / np.linalg.norm(p.C) for p in poses]
-    plant = build_plant(geo, head, prof, axis=axis, tilt_deg=tilt, ground_z_mm=ground_z, camera_dirs=dirs)
+    field = FieldViews(streams[5], poses, preset) if prof.field_scene else None
+    plant = build_plant(geo, head, prof, axis=axis, tilt_deg=tilt, ground_z_mm=ground_z, camera_dirs=dirs,
+                        field=field)
     light = sample_lighting(cam, prof)
     renderer = PlantRenderer(plant, light, texture_seed=int(geo.integers(0, 2**31)))
     return PlantScene(plant, light, renderer, preset, poses, sens, cal, spl)
@@ -198,10 +205,54 @@ def synthesize_plant(seed: int, index: int, *, camera: str = "mixed", profile: s
         clock.lap("render")
         depth = apply_depth_sensor(out.z_mm, out.cos_incidence, sens, sensor)
         clock.lap("sensor")
-        views.append(SynthView(pose.view, pose, preset, sensor, out, depth))
+        stats = field_view_stats(plant, pose, out, renderer) if prof.field_scene else None
+        views.append(SynthView(pose.view, pose, preset, sensor, out, depth, stats))
     if split is None:
         split = "val" if spl.uniform() < prof.val_fraction else "train"
     return SynthPlant(f"p{index + 1:04d}", plant, light, views, split, cal.bit_generator.state)
+
+
+def field_view_stats(plant: Plant, pose: ViewPose, render: RenderOutput, renderer: PlantRenderer) -> dict:
+    """What a field scene shows in one view (the extra ``samples.csv`` columns of a field profile).
+
+    Parameters
+    ----------
+    plant : Plant
+    pose : ViewPose
+        The view's camera pose.
+    render : RenderOutput
+        The view rendered by ``renderer``.
+    renderer : PlantRenderer
+        The renderer of ``plant`` (its ray-casting scene).
+
+    Returns
+    -------
+    dict
+        ``neighbours_visible``: neighbouring heads with at least max(8, 0.05 % of the image) pixels
+        of their head parts; ``neighbours_nearer``: those of them whose centre is nearer this camera
+        (smaller camera z) than the target's; ``occluder``: 1 when the leaf placed in front of the
+        target's disc was placed for this view, else 0; ``outline_hidden_frac``: the share of the
+        target's disc outline (the disc mesh's boundary ring, ``N_SECTORS`` points) whose line of
+        sight from the camera is blocked by anything but the target head (neighbours, leaves,
+        stems), by one ray per point.
+    """
+    gid = render.geometry_id
+    min_px = max(8, int(0.0005 * gid.size))
+    counts = np.bincount(gid[gid >= 0].ravel(), minlength=len(plant.parts))
+    R = pose.R_wc.T
+    z_t = float((R @ (np.zeros(3) - pose.C))[2])
+    visible = [nb for nb in plant.neighbours if counts[list(nb.part_ids)].sum() >= min_px]
+    nearer = [nb for nb in visible if float((R @ (nb.centre_mm - pose.C))[2]) < z_t]
+    outline = plant.parts[0].vertices[-N_SECTORS:]
+    rays = np.empty((len(outline), 6), np.float32)
+    rays[:, :3] = pose.C
+    rays[:, 3:] = outline - pose.C
+    hit = renderer.scene.cast_rays(o3d.core.Tensor(rays), nthreads=1)
+    t, g = hit["t_hit"].numpy(), hit["geometry_ids"].numpy().astype(np.int64)
+    blocked = (t < 0.995) & ~np.isin(g, np.arange(len(HEAD_PARTS)))
+    return {"neighbours_visible": len(visible), "neighbours_nearer": len(nearer),
+            "occluder": int(plant.occluder_view == pose.view),
+            "outline_hidden_frac": round(float(blocked.mean()), 4)}
 
 
 def _label_instances(masks: np.ndarray) -> list[LabelInstance]:
@@ -246,6 +297,7 @@ def _write_plant(out: Path, seed: int, index: int, camera: str, profile: str, im
             "noise_scale": v.sensor.noise_scale,
             "disc_px": int(masks[0].sum()), "edge_px": int(masks[1].sum()),
             "edge_fragments": sum(1 for x in inst if x.cls == 1),
+            **(v.field or {}),
         })
     truth = {
         "plant_id": sp.plant_id, "diameter_mm": h.diameter_mm, "thickness_mm": h.thickness_mm,
@@ -286,7 +338,8 @@ def generate_dataset(out_dir: str | Path, *, n_plants: int, seed: int, camera: s
     camera : str
         ``"d435"`` (640x480), ``"d455"`` (848x480), ``"hd"`` (1280x720) or ``"mixed"`` (drawn per plant).
     profile : str
-        Parameter ranges: ``"default"``, ``"easy"`` or ``"hard"``.
+        Parameter ranges: ``"default"``, ``"easy"``, ``"hard"`` or ``"field"`` (neighbouring heads and
+        leaves in front of the target; :mod:`sunkit.synth.scene`), :data:`sunkit.synth.PROFILES`.
     progress : bool
         Show a tqdm progress bar.
     split : str or None
@@ -343,7 +396,9 @@ def generate_dataset(out_dir: str | Path, *, n_plants: int, seed: int, camera: s
         "generator": {"n_plants": int(n_plants), "seed": int(seed), "camera": camera, "profile": profile,
                       "split": split, "image_scale": image_scale, "first_plant": first_plant},
         "seeding": "plant i uses numpy SeedSequence(seed, spawn_key=(i,)) spawned into 5 streams: "
-                   "geometry, camera+light, sensor, calliper, split",
+                   "geometry, camera+light, sensor, calliper, split" + (
+                       "; a sixth stream draws the field scene (neighbouring heads, leaf in front)"
+                       if prof.field_scene else ""),
         "profile": prof.to_dict(),
         "cameras": {k: p.to_dict() for k, p in PRESETS.items()},
         "mixed_weights": MIXED_WEIGHTS,
