@@ -159,37 +159,59 @@ def measure_capture(
     ValidationError
         ``masks`` is unknown, or ``masks="labels"`` without a label file.
     """
-    capture, mask_stack, outlines = _capture_masks(
+    capture, mask_stack, outlines, heads = _capture_masks(
         color, depth, intrinsics, labels, plant_id=plant_id, view=view, masks=masks, weights=weights,
         polygons=polygons, predict=predict, device=device)
     # looked up on the package at call time, so a replaced sunkit.measure.measure_view is used
-    return measure.measure_view(capture, mask_stack, view=view, config=config, polygons=outlines)
+    return _with_heads(measure.measure_view(capture, mask_stack, view=view, config=config, polygons=outlines), heads)
 
 
-def _target_masks(predictor: Any, capture: Capture, view: str) -> tuple[np.ndarray, Any]:
-    """The ``(2, H, W)`` masks of the capture's target head (:mod:`sunkit.seg.target`) and the choice."""
-    from sunkit.seg.target import choose_head, select_target_instances
+def _model_masks(predictor: Any, capture: Capture, view: str) -> tuple[np.ndarray, dict | None]:
+    """The capture's ``(2, H, W)`` model masks and what the first pass saw: ``{"n_heads": int,
+    "ambiguous": bool}`` (None from a predictor without a zooming first pass). With
+    ``PredictConfig.target="central"`` the masks are the target head's (:mod:`sunkit.seg.target`)."""
+    cfg = getattr(predictor, "config", None)  # a stand-in predictor may have none
+    if cfg is None or not cfg.zoom:
+        return np.asarray(predictor.predict(capture.color, view=view).masks), None
+    from sunkit.seg.target import TargetRule, choose_head, select_target_instances
 
-    depth_mm = capture.depth_mm()
-    intr = capture.intrinsics
-    made: list = []
+    rule = TargetRule(conf=cfg.conf)
+    depth_mm = capture.depth_mm() if cfg.target == "central" else None
+    seen: list = []
 
     def choose(first):
-        made.append(choose_head(first, depth_mm, intr.fx, intr.fy, intr.cx, intr.cy))
-        return made[-1].index
+        if depth_mm is None:  # target "top": count the heads, zoom on the top detection
+            seen.append(int(((first.classes == 0) & (first.scores > rule.conf)).sum()))
+            return None
+        intr = capture.intrinsics
+        seen.append(choose_head(first, depth_mm, intr.fx, intr.fy, intr.cx, intr.cy, rule))
+        return seen[-1].index
 
     result = predictor.predict(capture.color, view=view, choose=choose)
-    head = made[0]
-    if head.index is None:
-        return np.asarray(result.masks), head
-    masks, _ = select_target_instances(result, head, depth_mm)
-    return masks, head
+    if depth_mm is None:
+        return np.asarray(result.masks), {"n_heads": seen[0], "ambiguous": False}
+    head = seen[0]
+    masks = result.masks if head.index is None else select_target_instances(result, head, depth_mm, rule)[0]
+    return np.asarray(masks), {"n_heads": head.n_heads, "ambiguous": head.ambiguous}
+
+
+def _with_heads(measurement: ViewMeasurement, heads: dict | None) -> ViewMeasurement:
+    """``measurement`` with the first pass's head count and, when the target was a close call, the
+    flag ``target_ambiguous``."""
+    if heads is None:
+        return measurement
+    flags = [f for f in measurement.flags.split(";") if f]
+    if heads["ambiguous"] and "target_ambiguous" not in flags:
+        flags.append("target_ambiguous")
+    return dataclasses.replace(measurement, n_heads=int(heads["n_heads"]), flags=";".join(flags))
 
 
 def _capture_masks(color, depth, intrinsics, labels, *, plant_id: str, view: str, masks: str, weights,
                    polygons: bool, predict: PredictConfig | None, device: str):
-    """The capture, its ``(2, H, W)`` class masks and the label outlines (or None) of
-    :func:`measure_capture`: everything before the geometry."""
+    """The capture, its ``(2, H, W)`` class masks, the label outlines (or None) and the heads the
+    model saw (:func:`_model_masks`; None with label masks) of :func:`measure_capture`: everything
+    before the geometry."""
+    heads = None
     capture = read_capture(color, depth, intrinsics, plant_id=plant_id, view=view)
     if not capture.depth.any():
         raise MeasurementError(f"{depth}: depth image is all zero (no measurement anywhere)")
@@ -205,11 +227,7 @@ def _capture_masks(color, depth, intrinsics, labels, *, plant_id: str, view: str
     elif masks == "model":
         # (C, H, W) bool; measure_view makes its own bool copy, so no conversion here
         predictor = _predictor(None if weights is None else str(weights), predict, device)
-        cfg = getattr(predictor, "config", None)  # a stand-in predictor may have none
-        if cfg is not None and cfg.target == "central" and cfg.zoom:
-            mask_stack, target = _target_masks(predictor, capture, view)
-        else:
-            mask_stack = np.asarray(predictor.predict(capture.color, view=view).masks)
+        mask_stack, heads = _model_masks(predictor, capture, view)
         if mask_stack.shape != (2, height, width):
             raise MeasurementError(
                 f"{color}: model masks have shape {mask_stack.shape}, expected (2, {height}, {width})"
@@ -217,7 +235,7 @@ def _capture_masks(color, depth, intrinsics, labels, *, plant_id: str, view: str
         outlines = None
     else:
         raise ValidationError(f"masks must be one of {', '.join(MASK_SOURCES)}, got {masks!r}")
-    return capture, mask_stack, outlines
+    return capture, mask_stack, outlines, heads
 
 
 @dataclasses.dataclass(frozen=True)
@@ -333,6 +351,8 @@ class PreparedCapture:
         The row's error (as in :func:`failed_record`) when reading or segmenting failed.
     traceback : str or None
         The traceback text of an unexpected error.
+    heads : dict or None
+        What the model's first pass saw (``n_heads``, ``ambiguous``); None with label masks.
     """
 
     capture: Any = None
@@ -340,6 +360,7 @@ class PreparedCapture:
     outlines: Any = None
     error: str | None = None
     traceback: str | None = None
+    heads: dict | None = None
 
 
 def _failure(task: MeasureTask, exc: Exception) -> tuple[str, str | None]:
@@ -365,14 +386,14 @@ def prepare_task(task: MeasureTask) -> PreparedCapture:
     PreparedCapture
     """
     try:
-        capture, masks, outlines = _capture_masks(
+        capture, masks, outlines, heads = _capture_masks(
             task.color, task.depth, task.intrinsics, task.labels or None, plant_id=task.plant_id,
             view=task.view, masks=task.masks, weights=task.weights, polygons=task.polygons,
             predict=task.predict, device=task.device)
     except Exception as exc:  # noqa: BLE001 - a bad input or a bug fails its row only
         error, tb = _failure(task, exc)
         return PreparedCapture(error=error, traceback=tb)
-    return PreparedCapture(capture, masks, outlines)
+    return PreparedCapture(capture, masks, outlines, heads=heads)
 
 
 def finish_task(task: MeasureTask, prepared: PreparedCapture) -> dict[str, Any]:
@@ -399,8 +420,9 @@ def finish_task(task: MeasureTask, prepared: PreparedCapture) -> dict[str, Any]:
     else:
         try:
             # looked up on the package at call time, so a replaced sunkit.measure.measure_view is used
-            measurement = measure.measure_view(prepared.capture, prepared.masks, view=task.view,
-                                               config=task.config, polygons=prepared.outlines)
+            measurement = _with_heads(measure.measure_view(prepared.capture, prepared.masks, view=task.view,
+                                                           config=task.config, polygons=prepared.outlines),
+                                      prepared.heads)
         except Exception as exc:  # noqa: BLE001 - a bad input or a bug fails its row only
             error, tb = _failure(task, exc)
             record = failed_record(task.plant_id, task.view, error)

@@ -173,8 +173,8 @@ class ViewMeasurement:
     outline_hidden_fraction : float
         Share of the measured outline that a nearer surface hides
         (:func:`sunkit.measure.outline.outline_occlusion_points`; front: the disc outline, left out
-        of the ellipse fit; side: the band outline, left out of the thickness fit), in [0, 1];
-        NaN when not evaluated.
+        of the ellipse fit; side: the band outline, reported only: the band's envelope planes are
+        fitted to every outline point), in [0, 1]; NaN when not evaluated.
     outline_visible_arc : float
         Front view: the share of the directions around the fitted disc centre (5 degree sectors)
         that the fitted, visible outline covers, in [0, 1] (about 1 minus the share of the disc's
@@ -183,6 +183,11 @@ class ViewMeasurement:
         Share of the measured mask removed as lying at another depth than the head (a touching
         neighbour's head, :func:`sunkit.measure.occlusion.depth_split`; flag ``mask_depth_split``),
         in [0, 1]; 0 when nothing was removed, NaN when not evaluated.
+    n_heads : int
+        Model masks: heads the predictor's first pass saw (disc-surface detections above its
+        ``conf``; :mod:`sunkit.seg.target`); -1 when not counted (label masks). With several, the
+        target is chosen by ``PredictConfig.target``; flag ``target_ambiguous`` when two heads were
+        about as likely.
     method : str
         Short description of the chain (boundary / diameter / thickness methods).
     params : dict
@@ -214,6 +219,7 @@ class ViewMeasurement:
     outline_hidden_fraction: float = NAN
     outline_visible_arc: float = NAN
     mask_split_fraction: float = NAN
+    n_heads: int = -1
     method: str = ""
     params: dict = field(default_factory=dict, repr=False, compare=False)
     geometry: MeasuredGeometry | None = field(default=None, repr=False, compare=False)
