@@ -8,12 +8,14 @@ Usage::
 Three measurements in one run, on the first ``--captures`` rows of the manifest (repeated when the
 manifest is shorter):
 
-1. **sunkit, end to end**: the real command, ``sunkit measure SAMPLES --masks model --workers W``
-   in a fresh process, on N/2 and on N captures. The difference of the two wall times is the time
-   of N/2 captures once started (read -> segment -> measure -> tables); the rest of the N/2 run is
-   start-up (imports, workers, model loading). Also each run's peak memory (``ru_maxrss``, MB, of
-   the process or its largest Dask worker): equal for N/2 and N when memory does not grow with the
-   manifest.
+1. **sunkit, end to end**: the real command, ``sunkit measure SAMPLES --masks model --workers W
+   --no-report`` in a fresh process, on N/2 and on N captures. The difference of the two wall times
+   is the time of N/2 captures once started (read -> segment -> measure -> tables); the rest of the
+   N/2 run is start-up (imports, workers, model loading, the first capture's latency). The run's
+   ``report.html`` (``sunkit.run_report.write_run_report``, what ``measure`` does last unless
+   ``--no-report``) is timed on its own, in a fresh process, on the N-capture run. Also each run's
+   peak memory (``ru_maxrss``, MB, of the process or its largest Dask worker): equal for N/2 and N
+   when memory does not grow with the manifest.
 2. **Per-stage split** (one process, one thread, the default predictor, each stage timed per
    capture): read, segment, measure, and the tables at the end; per backend (``torch``, ``onnx``).
 3. **The plain chain** a user would write, in one process with torch's default threads: read, the
@@ -22,7 +24,7 @@ manifest is shorter):
    ``voxel_down_sample``, ``remove_statistical_outlier``, PCA; the extent along the principal axes
    as the number), and a pandas table at the end.
 
-Targets (issue): sunkit >= 8 captures/s once started on 2 cores, start-up <= 3 s, >= 2x the plain
+Targets: sunkit >= 8 captures/s once started on 2 cores, start-up <= 3 s, >= 2x the plain
 chain. Run it on an otherwise idle machine; the numbers are printed and written as JSON.
 """
 
@@ -78,10 +80,18 @@ def _sunkit_run(manifest: Path, out: Path, workers: int) -> tuple[float, float]:
     env = {k: v for k, v in env.items() if v != ""}
     rss_file = out.with_suffix(".rss")
     cmd = [sys.executable, "-c", _WRAP, str(rss_file), "measure", str(manifest), "--out", str(out), "--masks", "model",
-           "--workers", str(workers), "--quiet"]
+           "--workers", str(workers), "--quiet", "--no-report"]
     t = time.perf_counter()
     subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL)
     return time.perf_counter() - t, float(rss_file.read_text())
+
+
+def _report_s(out: Path) -> float:
+    """Wall seconds of writing ``out/report.html`` in a fresh process (imports included)."""
+    code = "import sys; from sunkit.run_report import write_run_report; write_run_report(sys.argv[1])"
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code, str(out)], check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t
 
 
 def _stage_split(manifest: Path, backend: str) -> dict:
@@ -185,10 +195,12 @@ def main(argv: list[str] | None = None) -> int:
             result["sunkit"] = {"workers": ns.workers, "wall_s": {str(n_half): round(t_half, 2), str(n_full): round(t_full, 2)},
                                 "captures_per_s_once_started": round(1 / per, 3),
                                 "start_up_s": round(t_half - n_half * per, 2),
-                                "peak_rss_mb": {str(n_half): rss_half, str(n_full): rss_full}}
+                                "peak_rss_mb": {str(n_half): rss_half, str(n_full): rss_full},
+                                "report_s": round(_report_s(tmp / "run_full"), 2)}
             print(f"sunkit measure --workers {ns.workers}: {1 / per:.2f} captures/s once started, "
                   f"start-up {t_half - n_half * per:.1f} s (wall {t_half:.1f} s / {n_half}, {t_full:.1f} s / {n_full}); "
-                  f"peak RSS {rss_half:.0f} MB / {n_half}, {rss_full:.0f} MB / {n_full}", flush=True)
+                  f"peak RSS {rss_half:.0f} MB / {n_half}, {rss_full:.0f} MB / {n_full}; "
+                  f"report.html {result['sunkit']['report_s']:.1f} s", flush=True)
         if "split" not in ns.skip:
             result["split"] = [_stage_split(split, b) for b in ("torch", "onnx")]
             for s in result["split"]:

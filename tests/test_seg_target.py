@@ -41,11 +41,11 @@ def test_the_central_head_is_the_target_not_the_highest_scoring_neighbour():
 
 
 def test_implausible_sizes_are_not_heads_and_no_head_gives_no_index():
-    # a 20 px box at 900 mm is 60 mm wide: a head; a 300 px one at 2.5 m is 2.5 m wide: not a head
-    res, depth = _scene([(0, 0, 300, 240, 2500.0, 0.9), (150, 110, 170, 130, 900.0, 0.5)])
+    # a 20 px box at 900 mm is 60 mm wide: a head; a 240 px one at 2.5 m is 2 m wide: not a head
+    res, depth = _scene([(0, 0, 160, 240, 2500.0, 0.9), (200, 110, 220, 130, 900.0, 0.5)])
     choice = choose_head(res, depth, FX, FY, CX, CY)
     assert choice.n_heads == 2 and choice.n_plausible == 1
-    assert res.boxes[choice.index].tolist() == [150, 110, 170, 130]
+    assert res.boxes[choice.index].tolist() == [200, 110, 220, 130]
     none, depth = _scene([(0, 0, 300, 240, 2500.0, 0.9)])
     assert choose_head(none, depth, FX, FY, CX, CY).index is None
 
@@ -62,17 +62,23 @@ def test_two_heads_about_as_central_are_flagged_and_indistinct_ones_fail():
     assert choice.ambiguous and choice.margin_deg == pytest.approx(2.4, abs=0.01)
 
 
-def test_the_edge_at_the_discs_depth_is_the_targets_not_the_best_scoring_one_behind():
-    heads = [(130, 80, 190, 140, 900.0, 0.9)]
-    edges = [(125, 146, 195, 156, 1400.0, 0.95),  # meets the disc in the image, half a metre behind
+def test_the_edge_nearest_the_target_in_3d_is_its_edge_not_the_best_scoring_neighbours():
+    heads = [(130, 80, 190, 140, 900.0, 0.9),  # the target, on the axis
+             (200, 100, 260, 160, 1400.0, 0.8)]  # a neighbour half a metre behind, to the right
+    edges = [(180, 140, 250, 150, 1400.0, 0.95),  # the neighbour's rim, touching the target's disc box
              (130, 138, 190, 146, 930.0, 0.6)]  # the target's rim
     res, depth = _scene(heads, edges)
     choice = choose_head(res, depth, FX, FY, CX, CY)
+    assert res.boxes[choice.index].tolist() == [130, 80, 190, 140]
     masks, info = select_target_instances(res, choice, depth)
     assert info["edge_rejected"] == 1
     assert res.boxes[info["edge"]].tolist() == [130, 138, 190, 146]
-    assert masks[1].sum() == 60 * 8 and masks[0].sum() == 60 * 60
-    assert not np.array_equal(masks[1], res.masks[1])  # merge="best" would have taken the one behind
+    assert masks[0].sum() == 60 * 60
+    assert not np.array_equal(masks[1], res.masks[1])  # merge="best" would have taken the neighbour's
+    # with one head in view, no edge is anybody else's: the best one that touches the disc
+    res1, depth1 = _scene(heads[:1], edges)
+    masks1, info1 = select_target_instances(res1, choose_head(res1, depth1, FX, FY, CX, CY), depth1)
+    assert info1["edge_rejected"] == 0 and res1.boxes[info1["edge"]].tolist() == [180, 140, 250, 150]
 
 
 def test_rule_checks_its_settings():
@@ -80,3 +86,14 @@ def test_rule_checks_its_settings():
         TargetRule(min_width_mm=600.0)
     with pytest.raises(ValidationError, match="indistinct_deg"):
         TargetRule(indistinct_deg=5.0, ambiguous_deg=1.0)
+
+
+def test_a_head_detected_twice_is_one_head_but_an_overlapping_neighbour_is_another():
+    # a fragment inside the disc's box at its depth (a second detection of the same head): one head
+    res, depth = _scene([(130, 90, 190, 150, 900.0, 0.9), (135, 95, 165, 125, 905.0, 0.4)])
+    choice = choose_head(res, depth, FX, FY, CX, CY)
+    assert choice.n_heads == 1 and not choice.ambiguous and choice.margin_deg == float("inf")
+    # a neighbour overlapping the target in the image, 400 mm behind it and scoring higher
+    res, depth = _scene([(100, 60, 160, 120, 1300.0, 0.9), (140, 90, 190, 150, 900.0, 0.7)])
+    choice = choose_head(res, depth, FX, FY, CX, CY)
+    assert choice.n_heads == 2 and res.boxes[choice.index].tolist() == [140, 90, 190, 150]

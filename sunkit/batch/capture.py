@@ -173,25 +173,26 @@ def _model_masks(predictor: Any, capture: Capture, view: str) -> tuple[np.ndarra
     cfg = getattr(predictor, "config", None)  # a stand-in predictor may have none
     if cfg is None or not cfg.zoom:
         return np.asarray(predictor.predict(capture.color, view=view).masks), None
-    from sunkit.seg.target import TargetRule, choose_head, select_target_instances
+    from sunkit.seg.target import TargetRule, choose_head, distinct_heads, select_target_instances
 
     rule = TargetRule(conf=cfg.conf)
-    depth_mm = capture.depth_mm() if cfg.target == "central" else None
+    depth_mm = capture.depth_mm()
+    central = cfg.target == "central"
     seen: list = []
 
     def choose(first):
-        if depth_mm is None:  # target "top": count the heads, zoom on the top detection
-            seen.append(int(((first.classes == 0) & (first.scores > rule.conf)).sum()))
+        if not central:  # target "top": count the heads, zoom on the top detection
+            seen.append(len(distinct_heads(first, depth_mm, rule)))
             return None
         intr = capture.intrinsics
         seen.append(choose_head(first, depth_mm, intr.fx, intr.fy, intr.cx, intr.cy, rule))
         return seen[-1].index
 
     result = predictor.predict(capture.color, view=view, choose=choose)
-    if depth_mm is None:
+    if not central:
         return np.asarray(result.masks), {"n_heads": seen[0], "ambiguous": False}
     head = seen[0]
-    masks = result.masks if head.index is None else select_target_instances(result, head, depth_mm, rule)[0]
+    masks = result.masks if head.index is None else select_target_instances(result, head, depth_mm)[0]
     return np.asarray(masks), {"n_heads": head.n_heads, "ambiguous": head.ambiguous}
 
 

@@ -17,6 +17,7 @@ from sunkit.cli.seg_options import (
     FlipTta,
     MaskThreshold,
     Refiner,
+    Target,
     Zoom,
     predict_config,
 )
@@ -42,6 +43,7 @@ def measure(
     refiner: Refiner = None,
     edge_weights: EdgeWeights = None,
     backend: Backend = None,
+    target: Target = None,
     device: Device = "cpu",
     workers: Annotated[int, typer.Option("--workers", min=1, help="Parallel worker processes (Dask). Default: 1, "
                                          "one process running the pipelined chain.")] = 1,
@@ -62,7 +64,7 @@ def measure(
     from sunkit.batch import run_measure
 
     seg = {"conf": conf, "zoom": zoom, "flip_tta": flip_tta, "mask_threshold": mask_threshold,
-           "refiner": refiner, "edge_weights": edge_weights, "backend": backend}
+           "refiner": refiner, "edge_weights": edge_weights, "backend": backend, "target": target}
     given = [f"--{k.replace('_', '-')}" for k, v in seg.items() if v is not None]
     if masks.value != "model" and (given or weights is not None):
         raise typer.BadParameter(f"{', '.join(given or ['--weights'])}: segmentation options need --masks model")

@@ -10,9 +10,11 @@ from typing import Annotated
 
 import typer
 
-from sunkit.seg.predict_config import BACKENDS, PredictConfig
+from sunkit.seg.predict_config import BACKENDS, TARGETS, PredictConfig
 
-__all__ = ["Backend", "Conf", "Device", "EdgeWeights", "FlipTta", "MaskThreshold", "Refiner", "Zoom", "predict_config"]
+__all__ = [
+    "Backend", "Conf", "Device", "EdgeWeights", "FlipTta", "MaskThreshold", "Refiner", "Target", "Zoom", "predict_config",
+]
 
 _D = PredictConfig()
 
@@ -36,6 +38,10 @@ EdgeWeights = Annotated[str | None, typer.Option(
 Backend = Annotated[str | None, typer.Option(
     "--backend", help=f"What runs the model: {' or '.join(BACKENDS)} (ONNX Runtime, CPU; the same masks on "
     f"the benchmark card, about twice as fast). Default: {_D.backend}.")]
+Target = Annotated[str | None, typer.Option(
+    "--target", help=f"Which head to measure when the image shows several: {' or '.join(TARGETS)} (top: the "
+    "top-scoring detection; central: the head nearest the optical axis and the camera, of plausible size, "
+    f"with the disc edge at its depth). Default: {_D.target}.")]
 Device = Annotated[str, typer.Option(
     "--device", help="Torch device of the model (cpu, cuda, cuda:1; the onnx backend runs on the CPU only). "
     "Default: cpu.")]
@@ -43,7 +49,8 @@ Device = Annotated[str, typer.Option(
 
 def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_tta: bool | None = None,
                    mask_threshold: list[float] | None = None, refiner: str | None = None,
-                   edge_weights: str | None = None, backend: str | None = None) -> PredictConfig:
+                   edge_weights: str | None = None, backend: str | None = None,
+                   target: str | None = None) -> PredictConfig:
     """The :class:`PredictConfig` of the options given (None: the default); ``'none'`` switches the
     refiner or the edge model off.
 
@@ -54,7 +61,7 @@ def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_
     """
     options = {"conf": conf, "zoom": zoom, "flip_tta": flip_tta,
                "mask_threshold": tuple(mask_threshold) if mask_threshold else None, "refiner": refiner,
-               "edge_weights": edge_weights, "backend": backend}
+               "edge_weights": edge_weights, "backend": backend, "target": target}
     config = PredictConfig(**{k: v for k, v in options.items() if v is not None})
     if refiner is not None and refiner.lower() == "none":
         config = config.replace(refiner=None)

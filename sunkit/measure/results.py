@@ -185,7 +185,8 @@ class ViewMeasurement:
         in [0, 1]; 0 when nothing was removed, NaN when not evaluated.
     n_heads : int
         Model masks: heads the predictor's first pass saw (disc-surface detections above its
-        ``conf``; :mod:`sunkit.seg.target`); -1 when not counted (label masks). With several, the
+        ``conf``, one per head: :func:`sunkit.seg.target.distinct_heads`); -1 when not counted
+        (label masks). With several, the
         target is chosen by ``PredictConfig.target``; flag ``target_ambiguous`` when two heads were
         about as likely.
     method : str

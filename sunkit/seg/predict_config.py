@@ -97,10 +97,12 @@ class PredictConfig:
         Runtime on the CPU (:mod:`sunkit.seg.onnx_backend`: the weights exported once, cached by
         their SHA-256; about twice as fast). Everything around the forward is the same code.
     target : {"top", "central"}
-        Which head a capture measures when the first pass sees several: the top-scoring detection
-        (``top``), or the head nearest the optical axis and the camera, of plausible 3-D size, with
-        the disc edge at its depth (``central``, :mod:`sunkit.seg.target`; needs the capture's depth,
-        so it applies where sunkit measures captures, :func:`sunkit.batch.capture.measure_capture`).
+        Which head a capture measures when the first pass sees several: the head nearest the optical
+        axis and the camera, of plausible 3-D size, with the disc edge nearest it in 3-D
+        (``central``, the default; :mod:`sunkit.seg.target`), or the top-scoring detection (``top``).
+        ``central`` needs the capture's depth, so it applies where sunkit measures captures
+        (:func:`sunkit.batch.capture.measure_capture`); :meth:`Predictor.predict` alone zooms on
+        the top detection. Chosen on field and default tuning sets (``benchmarks/field.md``).
     """
 
     imgsz: int | None = None
@@ -122,7 +124,7 @@ class PredictConfig:
     refiner: str | None = "auto"
     edge_weights: str | None = "auto"
     backend: str = "onnx"
-    target: str = "top"
+    target: str = "central"
 
     def __post_init__(self) -> None:
         def put(name: str, value) -> None:  # normalise a field of the frozen instance

@@ -4,10 +4,13 @@ In a field capture of one plant the image also shows its neighbours' heads (behi
 sometimes nearer than it). The model finds every head it sees; this module picks the one the capture
 is of, from the first (whole-image) pass, with the depth image:
 
-1. **Candidates**: the first pass's disc-surface detections above ``conf`` (``rule.conf``). Each one
-   gets the median valid depth of its mask (mm), the 3-D width of its box at that depth
-   (``box long side px x depth / fx``, mm) and the angle between the optical axis and the ray through
-   its box centre (degrees).
+1. **Candidates**: the first pass's disc-surface detections above ``conf`` (``rule.conf``), one per
+   head: a detection whose box centre lies inside a higher-scoring one's box (or the other way
+   round) at about its depth (``same_head_mm``) is a second detection of that head
+   (:func:`distinct_heads`); a neighbour that overlaps the target in the image lies at another depth. Each candidate gets the
+   median valid depth of its mask (mm), the 3-D width of its box at that depth (``box long side px
+   x depth / fx``, mm) and the angle between the optical axis and the ray through its box centre
+   (degrees).
 2. **Plausible size**: candidates whose 3-D width lies outside ``[min_width_mm, max_width_mm]`` (a
    leaf blob, a wall of heads merged into one box) are not heads of a plant.
 3. **The target**: the plausible candidate with the lowest cost ``off_axis_deg + depth_weight_deg_per_m
@@ -19,9 +22,10 @@ is of, from the first (whole-image) pass, with the depth image:
 
 Then, after the zoom pass on the target's crop (:func:`select_target_instances`), the disc surface
 is the disc-surface detection that overlaps the target's first-pass box most, and the disc edge is
-the best disc-edge detection that touches that disc in the image *and* lies at its depth (median
-depth within ``edge_depth_tol_mm`` of the disc's): a neighbour's rim next to the target in the image
-but a head's depth behind it is not the target's rim.
+the best disc-edge detection that touches that disc in the image *and*, in 3-D, lies nearer the
+target than any other candidate head (box centre back-projected at the median depth of its mask):
+a neighbour's rim next to the target in the image but a head's depth behind it is not the
+target's rim.
 
 Everything is numpy: pixels, millimetres, the camera frame (x right, y down, z forward).
 """
@@ -36,7 +40,7 @@ import numpy as np
 from sunkit.errors import MeasurementError, ValidationError
 from sunkit.seg.result import SegResult
 
-__all__ = ["HeadChoice", "TargetRule", "choose_head", "select_target_instances"]
+__all__ = ["HeadChoice", "TargetRule", "choose_head", "distinct_heads", "select_target_instances"]
 
 SURFACE, EDGE = 0, 1
 
@@ -57,9 +61,9 @@ class TargetRule:
         Cost margin to the runner-up below which the choice is flagged ``target_ambiguous``.
     indistinct_deg : float
         Cost margin below which the target cannot be told apart (the capture fails).
-    edge_depth_tol_mm : float
-        A disc-edge detection belongs to the target when its median depth is within this of the
-        target disc's (mm).
+    same_head_mm : float
+        Two overlapping disc-surface detections whose median depths differ by less than this (mm)
+        are one head.
     """
 
     conf: float = 0.25
@@ -68,7 +72,7 @@ class TargetRule:
     depth_weight_deg_per_m: float = 4.0
     ambiguous_deg: float = 4.0
     indistinct_deg: float = 1.0
-    edge_depth_tol_mm: float = 120.0
+    same_head_mm: float = 80.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.conf <= 1.0:
@@ -80,8 +84,8 @@ class TargetRule:
             raise ValidationError(
                 f"TargetRule: expected 0 <= indistinct_deg <= ambiguous_deg, got {self.indistinct_deg!r}, "
                 f"{self.ambiguous_deg!r}")
-        if self.depth_weight_deg_per_m < 0 or self.edge_depth_tol_mm <= 0:
-            raise ValidationError("TargetRule: depth_weight_deg_per_m must be >= 0 and edge_depth_tol_mm > 0")
+        if self.depth_weight_deg_per_m < 0 or self.same_head_mm <= 0:
+            raise ValidationError("TargetRule: depth_weight_deg_per_m must be >= 0 and same_head_mm > 0")
 
 
 @dataclass(frozen=True)
@@ -93,7 +97,7 @@ class HeadChoice:
     index : int or None
         Detection index (in the first-pass result) of the target; None when no head was found.
     n_heads : int
-        Candidate heads seen (disc-surface detections above ``rule.conf``).
+        Candidate heads seen (:func:`distinct_heads`).
     n_plausible : int
         Those of a plausible 3-D size.
     ambiguous : bool
@@ -104,9 +108,11 @@ class HeadChoice:
         The target's first-pass box (px).
     depth_mm : float
         The target's median depth (mm; nan without a target).
+    intrinsics : (fx, fy, cx, cy) or None
+        The pinhole intrinsics the choice used (px).
     costs : dict
-        Per candidate index, its ``off_axis_deg``, ``depth_mm``, ``width_mm`` and ``cost`` (nan when
-        implausible), for the record.
+        Per candidate index, its ``off_axis_deg``, ``depth_mm``, ``width_mm``, ``cost`` (nan when
+        implausible) and ``centre_mm`` (its box centre back-projected at its depth, camera frame).
     """
 
     index: int | None
@@ -117,12 +123,49 @@ class HeadChoice:
     box: np.ndarray | None = field(default=None, repr=False)
     depth_mm: float = float("nan")
     costs: dict = field(default_factory=dict, repr=False)
+    intrinsics: tuple[float, float, float, float] | None = field(default=None, repr=False)
 
 
 def _median_depth(depth_mm: np.ndarray, mask: np.ndarray) -> float:
     d = depth_mm[mask]
     d = d[d > 0]
     return float(np.median(d)) if d.size else float("nan")
+
+
+def _centre_inside(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether box ``a``'s centre lies inside box ``b`` (xyxy, px)."""
+    cx, cy = (a[0] + a[2]) / 2, (a[1] + a[3]) / 2
+    return bool(b[0] <= cx <= b[2] and b[1] <= cy <= b[3])
+
+
+def distinct_heads(first: SegResult, depth_mm: np.ndarray, rule: TargetRule | None = None) -> list[int]:
+    """The first pass's disc-surface detections above ``rule.conf``, one per head.
+
+    Parameters
+    ----------
+    first : SegResult
+        Detections sorted by score.
+    depth_mm : (H, W) float
+        Depth in mm, 0 where there is none.
+    rule : TargetRule, optional
+
+    Returns
+    -------
+    list of int
+        Detection indices, by descending score. A detection whose box centre lies inside a kept
+        detection's box (or whose box holds a kept one's centre) and whose median depth is within
+        ``rule.same_head_mm`` of that one's is the same head seen twice (a fragment, a duplicate)
+        and is left out; at another depth it is another head.
+    """
+    rule = TargetRule() if rule is None else rule
+    kept: list[tuple[int, float]] = []
+    for i in np.flatnonzero((first.classes == SURFACE) & (first.scores > rule.conf)):
+        b = first.boxes[int(i)]
+        z = _median_depth(depth_mm, first.instance_masks[int(i)])
+        if not any((_centre_inside(b, first.boxes[k]) or _centre_inside(first.boxes[k], b))
+                   and not abs(z - zk) >= rule.same_head_mm for k, zk in kept):  # a nan depth: same head
+            kept.append((int(i), z))
+    return [k for k, _ in kept]
 
 
 def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx: float, cy: float,
@@ -150,7 +193,7 @@ def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx
         told apart.
     """
     rule = TargetRule() if rule is None else rule
-    idx = [int(i) for i in np.flatnonzero((first.classes == SURFACE) & (first.scores > rule.conf))]
+    idx = distinct_heads(first, depth_mm, rule)
     costs: dict[int, dict[str, float]] = {}
     for i in idx:
         x1, y1, x2, y2 = (float(v) for v in first.boxes[i])
@@ -160,10 +203,11 @@ def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx
         width = max(x2 - x1, y2 - y1) * z / fx if math.isfinite(z) else float("nan")
         ok = math.isfinite(width) and rule.min_width_mm <= width <= rule.max_width_mm
         cost = off + rule.depth_weight_deg_per_m * z / 1000.0 if ok else float("nan")
-        costs[i] = {"off_axis_deg": off, "depth_mm": z, "width_mm": width, "cost": cost}
+        centre = np.array([(u - cx) * z / fx, (v - cy) * z / fy, z])
+        costs[i] = {"off_axis_deg": off, "depth_mm": z, "width_mm": width, "cost": cost, "centre_mm": centre}
     plausible = sorted((c["cost"], i) for i, c in costs.items() if math.isfinite(c["cost"]))
     if not plausible:
-        return HeadChoice(None, len(idx), 0, False, float("inf"), costs=costs)
+        return HeadChoice(None, len(idx), 0, False, float("inf"), costs=costs, intrinsics=(fx, fy, cx, cy))
     best_cost, best = plausible[0]
     margin = plausible[1][0] - best_cost if len(plausible) > 1 else float("inf")
     if margin < rule.indistinct_deg:
@@ -171,7 +215,7 @@ def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx
             f"target head cannot be told apart: {len(plausible)} heads of plausible size, the two most "
             f"central within {margin:.1f} deg of each other (indistinct below {rule.indistinct_deg} deg)")
     return HeadChoice(best, len(idx), len(plausible), margin < rule.ambiguous_deg, float(margin),
-                      first.boxes[best].astype(np.float64), costs[best]["depth_mm"], costs)
+                      first.boxes[best].astype(np.float64), costs[best]["depth_mm"], costs, (fx, fy, cx, cy))
 
 
 def _overlap(a: np.ndarray, b: np.ndarray) -> float:
@@ -182,7 +226,7 @@ def _overlap(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def select_target_instances(result: SegResult, head: HeadChoice, depth_mm: np.ndarray,
-                            rule: TargetRule | None = None, *, grow: float = 0.25) -> tuple[np.ndarray, dict]:
+                            *, grow: float = 0.25) -> tuple[np.ndarray, dict]:
     """The class masks of the target's instances in a (second-pass) result.
 
     Parameters
@@ -190,10 +234,10 @@ def select_target_instances(result: SegResult, head: HeadChoice, depth_mm: np.nd
     result : SegResult
         The predictor's result on the whole image (zoom pass pasted back).
     head : HeadChoice
-        :func:`choose_head` of the first pass (its ``box`` and ``depth_mm``).
+        :func:`choose_head` of the first pass (its ``box``, its candidates' ``centre_mm`` and the
+        intrinsics).
     depth_mm : (H, W) float
         Depth in mm, 0 where there is none.
-    rule : TargetRule, optional
     grow : float
         A disc-edge box touches the disc when it meets the disc's box grown by this fraction of its
         size on each side.
@@ -201,12 +245,13 @@ def select_target_instances(result: SegResult, head: HeadChoice, depth_mm: np.nd
     Returns
     -------
     masks : (C, H, W) bool
-        The target's disc surface and disc edge (empty where none belongs to it).
+        The target's disc surface (the disc-surface detection overlapping the target's first-pass
+        box most) and disc edge (the best-scoring one that touches that disc and lies nearer the
+        target than any other candidate head in 3-D); empty where none belongs to it.
     info : dict
         ``surface`` and ``edge``: the chosen detection indices (None when none), and
-        ``edge_rejected``: disc-edge detections skipped for lying at another depth.
+        ``edge_rejected``: disc-edge detections skipped as nearer another head.
     """
-    rule = TargetRule() if rule is None else rule
     masks = np.zeros_like(result.masks)
     info: dict = {"surface": None, "edge": None, "edge_rejected": 0}
     if head.box is None:
@@ -218,16 +263,23 @@ def select_target_instances(result: SegResult, head: HeadChoice, depth_mm: np.nd
             info["surface"] = s
             masks[SURFACE] = result.instance_masks[s]
     disc_box = result.boxes[info["surface"]] if info["surface"] is not None else head.box
-    disc_z = _median_depth(depth_mm, masks[SURFACE]) if info["surface"] is not None else head.depth_mm
     w, h = disc_box[2] - disc_box[0], disc_box[3] - disc_box[1]
     near = disc_box + np.array([-w, -h, w, h]) * grow
+    heads = {i: c["centre_mm"] for i, c in head.costs.items() if np.all(np.isfinite(c["centre_mm"]))}
     for i in np.flatnonzero(result.classes == EDGE):  # sorted by score: the first that belongs wins
         if _overlap(result.boxes[i], near) <= 0:
             continue
-        z = _median_depth(depth_mm, result.instance_masks[i])
-        if math.isfinite(disc_z) and math.isfinite(z) and abs(z - disc_z) > rule.edge_depth_tol_mm:
-            info["edge_rejected"] += 1
-            continue
+        if len(heads) > 1 and head.index in heads and head.intrinsics is not None:
+            z = _median_depth(depth_mm, result.instance_masks[i])
+            if math.isfinite(z):
+                fx, fy, cx, cy = head.intrinsics
+                b = result.boxes[i]
+                u, v = (b[0] + b[2]) / 2 - 0.5, (b[1] + b[3]) / 2 - 0.5
+                p = np.array([(u - cx) * z / fx, (v - cy) * z / fy, z])
+                nearest = min(heads, key=lambda k: float(np.linalg.norm(heads[k] - p)))
+                if nearest != head.index:
+                    info["edge_rejected"] += 1
+                    continue
         info["edge"] = int(i)
         masks[EDGE] = result.instance_masks[i]
         break

@@ -1,0 +1,85 @@
+"""Field scenes: the measurement against truth, per target rule and mask source (``benchmarks/field.md``).
+
+Usage::
+
+    .venv/bin/python benchmarks/eval_field.py DATA --out DIR [--masks model labels] [--targets top central]
+        [--threads 1]
+
+For each mask source and (with model masks) each ``PredictConfig.target``, runs ``sunkit measure
+DATA/samples.csv --masks M [--target T] --out DIR/M_T`` and scores ``plants.csv`` against
+``DATA/truth.csv``: diameter MAPE and R² over the plants with a diameter, thickness MAPE over the
+plants with a thickness, their coverage (share of plants), and the plants whose diameter is off by
+more than 15 % with no flag saying why. Writes ``DIR/summary.json`` and prints a markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def score(plants_csv: Path, truth_csv: Path) -> dict:
+    """Agreement of one run's plants with the truth (module docstring)."""
+    plants = pd.read_csv(plants_csv, dtype={"plant_id": str})
+    truth = pd.read_csv(truth_csv, dtype={"plant_id": str})
+    m = truth[["plant_id", "diameter_mm", "thickness_mm"]].merge(
+        plants, on="plant_id", how="left", suffixes=("_true", ""))
+    out: dict = {"plants": len(truth)}
+    for trait in ("diameter", "thickness"):
+        ok = m[f"{trait}_mm"].notna()
+        err = (m.loc[ok, f"{trait}_mm"] - m.loc[ok, f"{trait}_mm_true"]) / m.loc[ok, f"{trait}_mm_true"]
+        t, p = m.loc[ok, f"{trait}_mm_true"].to_numpy(), m.loc[ok, f"{trait}_mm"].to_numpy()
+        r2 = 1 - np.sum((p - t) ** 2) / np.sum((t - t.mean()) ** 2) if ok.sum() > 2 else float("nan")
+        out[f"{trait}_mape"] = round(float(100 * err.abs().mean()), 3) if ok.any() else float("nan")
+        out[f"{trait}_r2"] = round(float(r2), 4)
+        out[f"{trait}_coverage"] = round(float(ok.mean()), 3)
+        if trait == "diameter":
+            flags = m.loc[ok, "flags"].fillna("").astype(str)
+            far = err.abs() > 0.15
+            out["diameter_off_15pct"] = int(far.sum())
+            out["diameter_off_15pct_unflagged"] = int((far & (flags == "")).sum())
+            out["diameter_worst_pct"] = round(float(100 * err.abs().max()), 1) if ok.any() else float("nan")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("data", type=Path)
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--masks", nargs="+", default=["model"], choices=["model", "labels"])
+    p.add_argument("--targets", nargs="+", default=["top", "central"], choices=["top", "central"])
+    p.add_argument("--threads", default="1")
+    ns = p.parse_args(argv)
+    summary = {}
+    for masks in ns.masks:
+        for target in ns.targets if masks == "model" else ["-"]:
+            name = f"{masks}_{target}" if masks == "model" else masks
+            run = ns.out / name
+            if not (run / "plants.csv").is_file():
+                cmd = [sys.executable, "-m", "sunkit.cli", "measure", str(ns.data / "samples.csv"), "--masks", masks,
+                       "--out", str(run), "--threads", ns.threads, "--no-report", "--quiet"]
+                if masks == "model":
+                    cmd += ["--target", target]
+                subprocess.run(cmd, check=False, cwd=ROOT)
+            summary[name] = score(run / "plants.csv", ns.data / "truth.csv")
+    ns.out.mkdir(parents=True, exist_ok=True)
+    (ns.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    cols = ["diameter_mape", "diameter_r2", "diameter_coverage", "thickness_mape", "thickness_coverage",
+            "diameter_off_15pct", "diameter_off_15pct_unflagged", "diameter_worst_pct"]
+    print("| run | " + " | ".join(cols) + " |")
+    print("|---" * (len(cols) + 1) + "|")
+    for name, s in summary.items():
+        print(f"| {name} | " + " | ".join(str(s[c]) for c in cols) + " |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
