@@ -75,10 +75,16 @@ def test_the_edge_nearest_the_target_in_3d_is_its_edge_not_the_best_scoring_neig
     assert res.boxes[info["edge"]].tolist() == [130, 138, 190, 146]
     assert masks[0].sum() == 60 * 60
     assert not np.array_equal(masks[1], res.masks[1])  # merge="best" would have taken the neighbour's
-    # with one head in view, no edge is anybody else's: the best one that touches the disc
-    res1, depth1 = _scene(heads[:1], edges)
-    masks1, info1 = select_target_instances(res1, choose_head(res1, depth1, FX, FY, CX, CY), depth1)
-    assert info1["edge_rejected"] == 0 and res1.boxes[info1["edge"]].tolist() == [180, 140, 250, 150]
+    # the neighbour's band alone (its disc unseen) is a head too, so its edge is still not the target's
+    res2, depth2 = _scene(heads[:1], edges)
+    choice2 = choose_head(res2, depth2, FX, FY, CX, CY)
+    assert choice2.n_heads == 2
+    assert res2.boxes[select_target_instances(res2, choice2, depth2)[1]["edge"]].tolist() == [130, 138, 190, 146]
+    # a disc and its own band are one head
+    res1, depth1 = _scene(heads[:1], edges[1:])
+    choice1 = choose_head(res1, depth1, FX, FY, CX, CY)
+    masks1, info1 = select_target_instances(res1, choice1, depth1)
+    assert choice1.n_heads == 1 and info1["edge_rejected"] == 0 and masks1[1].sum() == 60 * 8
 
 
 def test_rule_checks_its_settings():

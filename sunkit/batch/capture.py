@@ -178,14 +178,14 @@ def _model_masks(predictor: Any, capture: Capture, view: str) -> tuple[np.ndarra
     rule = TargetRule(conf=cfg.conf)
     depth_mm = capture.depth_mm()
     central = cfg.target == "central"
+    pinhole = (capture.intrinsics.fx, capture.intrinsics.fy, capture.intrinsics.cx, capture.intrinsics.cy)
     seen: list = []
 
     def choose(first):
         if not central:  # target "top": count the heads, zoom on the top detection
-            seen.append(len(distinct_heads(first, depth_mm, rule)))
+            seen.append(len(distinct_heads(first, depth_mm, pinhole, rule)))
             return None
-        intr = capture.intrinsics
-        seen.append(choose_head(first, depth_mm, intr.fx, intr.fy, intr.cx, intr.cy, rule))
+        seen.append(choose_head(first, depth_mm, *pinhole, rule))
         return seen[-1].index
 
     result = predictor.predict(capture.color, view=view, choose=choose)

@@ -184,7 +184,7 @@ class ViewMeasurement:
         neighbour's head, :func:`sunkit.measure.occlusion.depth_split`; flag ``mask_depth_split``),
         in [0, 1]; 0 when nothing was removed, NaN when not evaluated.
     n_heads : int
-        Model masks: heads the predictor's first pass saw (disc-surface detections above its
+        Model masks: heads the predictor's first pass saw (disc-surface or disc-edge detections above its
         ``conf``, one per head: :func:`sunkit.seg.target.distinct_heads`); -1 when not counted
         (label masks). With several, the
         target is chosen by ``PredictConfig.target``; flag ``target_ambiguous`` when two heads were

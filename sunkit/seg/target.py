@@ -4,10 +4,11 @@ In a field capture of one plant the image also shows its neighbours' heads (behi
 sometimes nearer than it). The model finds every head it sees; this module picks the one the capture
 is of, from the first (whole-image) pass, with the depth image:
 
-1. **Candidates**: the first pass's disc-surface detections above ``conf`` (``rule.conf``), one per
-   head: a detection whose box centre lies inside a higher-scoring one's box (or the other way
-   round) at about its depth (``same_head_mm``) is a second detection of that head
-   (:func:`distinct_heads`); a neighbour that overlaps the target in the image lies at another depth. Each candidate gets the
+1. **Candidates**: the first pass's disc-surface and disc-edge detections above ``conf``
+   (``rule.conf``; a side view often shows a head's band alone), one per head
+   (:func:`distinct_heads`): a second detection of one head (a fragment, a duplicate, a disc and its
+   band) is merged by its box and depth; a neighbour that overlaps the target in the image lies at
+   another depth. Each candidate gets the
    median valid depth of its mask (mm), the 3-D width of its box at that depth (``box long side px
    x depth / fx``, mm) and the angle between the optical axis and the ray through its box centre
    (degrees).
@@ -126,7 +127,14 @@ class HeadChoice:
     intrinsics: tuple[float, float, float, float] | None = field(default=None, repr=False)
 
 
-def _median_depth(depth_mm: np.ndarray, mask: np.ndarray) -> float:
+def _median_depth(depth_mm: np.ndarray, mask: np.ndarray, box: np.ndarray | None = None) -> float:
+    """Median valid depth (mm) under ``mask``, read inside ``box`` (xyxy px) when given (the mask is
+    empty outside its box, and the crop is cheaper than the whole image)."""
+    if box is not None:
+        h, w = mask.shape
+        x0, y0 = max(int(np.floor(box[0])), 0), max(int(np.floor(box[1])), 0)
+        x1, y1 = min(int(np.ceil(box[2])) + 1, w), min(int(np.ceil(box[3])) + 1, h)
+        depth_mm, mask = depth_mm[y0:y1, x0:x1], mask[y0:y1, x0:x1]
     d = depth_mm[mask]
     d = d[d > 0]
     return float(np.median(d)) if d.size else float("nan")
@@ -138,8 +146,19 @@ def _centre_inside(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(b[0] <= cx <= b[2] and b[1] <= cy <= b[3])
 
 
-def distinct_heads(first: SegResult, depth_mm: np.ndarray, rule: TargetRule | None = None) -> list[int]:
-    """The first pass's disc-surface detections above ``rule.conf``, one per head.
+def _centre_mm(box: np.ndarray, z: float, intrinsics: tuple[float, float, float, float]) -> np.ndarray:
+    """A box centre back-projected at depth ``z`` (mm, camera frame)."""
+    fx, fy, cx, cy = intrinsics
+    u, v = (box[0] + box[2]) / 2 - 0.5, (box[1] + box[3]) / 2 - 0.5  # pixel edges to OpenCV pixel centres
+    return np.array([(u - cx) * z / fx, (v - cy) * z / fy, z])
+
+
+def distinct_heads(first: SegResult, depth_mm: np.ndarray, intrinsics: tuple[float, float, float, float],
+                   rule: TargetRule | None = None) -> list[int]:
+    """The first pass's detections above ``rule.conf`` that are heads, one per head.
+
+    A head is seen as a disc-surface detection, a disc-edge detection (a side view often shows the
+    band alone) or both.
 
     Parameters
     ----------
@@ -147,24 +166,39 @@ def distinct_heads(first: SegResult, depth_mm: np.ndarray, rule: TargetRule | No
         Detections sorted by score.
     depth_mm : (H, W) float
         Depth in mm, 0 where there is none.
+    intrinsics : (fx, fy, cx, cy)
+        Pinhole intrinsics of the image (px).
     rule : TargetRule, optional
 
     Returns
     -------
     list of int
-        Detection indices, by descending score. A detection whose box centre lies inside a kept
-        detection's box (or whose box holds a kept one's centre) and whose median depth is within
-        ``rule.same_head_mm`` of that one's is the same head seen twice (a fragment, a duplicate)
-        and is left out; at another depth it is another head.
+        Detection indices, by descending score, one per head. A detection is the same head as a
+        kept one when, of the same class, its box centre lies inside the other's box (or the other
+        way round) at a median depth within ``rule.same_head_mm`` (a fragment, a duplicate; at
+        another depth it is a neighbour that overlaps in the image); of the other class (a disc and
+        its band), when their back-projected box centres are closer than 0.75 of the larger 3-D box
+        width (a head's radius and a half).
     """
     rule = TargetRule() if rule is None else rule
+    fx = intrinsics[0]
     kept: list[tuple[int, float]] = []
-    for i in np.flatnonzero((first.classes == SURFACE) & (first.scores > rule.conf)):
-        b = first.boxes[int(i)]
-        z = _median_depth(depth_mm, first.instance_masks[int(i)])
-        if not any((_centre_inside(b, first.boxes[k]) or _centre_inside(first.boxes[k], b))
-                   and not abs(z - zk) >= rule.same_head_mm for k, zk in kept):  # a nan depth: same head
-            kept.append((int(i), z))
+    for i in np.flatnonzero(np.isin(first.classes, (SURFACE, EDGE)) & (first.scores > rule.conf)):
+        i = int(i)
+        b = first.boxes[i]
+        z = _median_depth(depth_mm, first.instance_masks[i], b)
+        same = False
+        for k, zk in kept:
+            bk = first.boxes[k]
+            if first.classes[k] == first.classes[i] or not (math.isfinite(z) and math.isfinite(zk)):
+                same = (_centre_inside(b, bk) or _centre_inside(bk, b)) and not abs(z - zk) >= rule.same_head_mm
+            else:
+                width = max(max(b[2] - b[0], b[3] - b[1]) * z, max(bk[2] - bk[0], bk[3] - bk[1]) * zk) / fx
+                same = float(np.linalg.norm(_centre_mm(b, z, intrinsics) - _centre_mm(bk, zk, intrinsics))) < 0.75 * width
+            if same:
+                break
+        if not same:
+            kept.append((i, z))
     return [k for k, _ in kept]
 
 
@@ -193,18 +227,18 @@ def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx
         told apart.
     """
     rule = TargetRule() if rule is None else rule
-    idx = distinct_heads(first, depth_mm, rule)
+    idx = distinct_heads(first, depth_mm, (fx, fy, cx, cy), rule)
     costs: dict[int, dict[str, float]] = {}
     for i in idx:
         x1, y1, x2, y2 = (float(v) for v in first.boxes[i])
-        z = _median_depth(depth_mm, first.instance_masks[i])
+        z = _median_depth(depth_mm, first.instance_masks[i], first.boxes[i])
         u, v = (x1 + x2) / 2 - 0.5, (y1 + y2) / 2 - 0.5  # pixel-edge to OpenCV pixel-centre coordinates
         off = math.degrees(math.atan(math.hypot((u - cx) / fx, (v - cy) / fy)))
         width = max(x2 - x1, y2 - y1) * z / fx if math.isfinite(z) else float("nan")
         ok = math.isfinite(width) and rule.min_width_mm <= width <= rule.max_width_mm
         cost = off + rule.depth_weight_deg_per_m * z / 1000.0 if ok else float("nan")
-        centre = np.array([(u - cx) * z / fx, (v - cy) * z / fy, z])
-        costs[i] = {"off_axis_deg": off, "depth_mm": z, "width_mm": width, "cost": cost, "centre_mm": centre}
+        costs[i] = {"off_axis_deg": off, "depth_mm": z, "width_mm": width, "cost": cost,
+                    "centre_mm": _centre_mm(first.boxes[i], z, (fx, fy, cx, cy))}
     plausible = sorted((c["cost"], i) for i, c in costs.items() if math.isfinite(c["cost"]))
     if not plausible:
         return HeadChoice(None, len(idx), 0, False, float("inf"), costs=costs, intrinsics=(fx, fy, cx, cy))
@@ -270,12 +304,9 @@ def select_target_instances(result: SegResult, head: HeadChoice, depth_mm: np.nd
         if _overlap(result.boxes[i], near) <= 0:
             continue
         if len(heads) > 1 and head.index in heads and head.intrinsics is not None:
-            z = _median_depth(depth_mm, result.instance_masks[i])
+            z = _median_depth(depth_mm, result.instance_masks[i], result.boxes[i])
             if math.isfinite(z):
-                fx, fy, cx, cy = head.intrinsics
-                b = result.boxes[i]
-                u, v = (b[0] + b[2]) / 2 - 0.5, (b[1] + b[3]) / 2 - 0.5
-                p = np.array([(u - cx) * z / fx, (v - cy) * z / fy, z])
+                p = _centre_mm(result.boxes[i], z, head.intrinsics)
                 nearest = min(heads, key=lambda k: float(np.linalg.norm(heads[k] - p)))
                 if nearest != head.index:
                     info["edge_rejected"] += 1
