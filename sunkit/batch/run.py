@@ -260,7 +260,7 @@ def run_measure(
             device=device, clouds_dir=str(out / "clouds") if save_clouds else None,
         )
 
-    existing = read_shards(out) if resume else {}
+    existing = read_shards(out, geometry=False) if resume else {}  # the records only: memory stays small
     records, fingerprints, tasks = plan_rows(
         manifest, hashes, common, existing, path_columns=_PATH_COLUMNS, failed_record=failed_record,
         make_task=make_task,

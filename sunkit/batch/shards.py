@@ -129,13 +129,17 @@ def write_shard(shard_dir: Path, payload: Mapping[str, Any]) -> None:
     write_atomic(shard_dir / f"{payload['fingerprint']}.json", json.dumps(payload) + "\n")
 
 
-def read_shards(out_dir: str | os.PathLike[str]) -> dict[str, dict[str, Any]]:
+def read_shards(out_dir: str | os.PathLike[str], *, geometry: bool = True) -> dict[str, dict[str, Any]]:
     """Read the per-capture result shards of a run folder.
 
     Parameters
     ----------
     out_dir : str or PathLike
         A run's output folder (e.g. of ``sunkit measure``).
+    geometry : bool, keyword-only
+        Keep each payload's ``geometry`` (the fitted outline and planes, the bulk of a shard); False
+        drops it, so that the shards of a long run fit in little memory (``--resume`` needs only
+        their records).
 
     Returns
     -------
@@ -150,21 +154,30 @@ def read_shards(out_dir: str | os.PathLike[str]) -> dict[str, dict[str, Any]]:
     if not shard_dir.is_dir():
         return shards
     for path in sorted(shard_dir.glob("*.json")):
-        try:
-            payload = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            logger.warning("%s: unreadable shard skipped (%s)", path, exc)
-            continue
-        if (
-            not isinstance(payload, dict)
-            or payload.get("schema") != SHARD_SCHEMA
-            or payload.get("fingerprint") != path.stem
-            or not isinstance(payload.get("record"), dict)
-        ):
-            logger.warning("%s: shard of another format skipped", path)
-            continue
-        shards[path.stem] = payload
+        payload = _read_shard(path)
+        if payload is not None:
+            if not geometry:
+                payload.pop("geometry", None)
+            shards[path.stem] = payload
     return shards
+
+
+def _read_shard(path: Path) -> dict[str, Any] | None:
+    """One shard's payload; None (with a warning) when it is unreadable, partial or of another format."""
+    try:
+        payload = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        logger.warning("%s: unreadable shard skipped (%s)", path, exc)
+        return None
+    if (
+        not isinstance(payload, dict)
+        or payload.get("schema") != SHARD_SCHEMA
+        or payload.get("fingerprint") != path.stem
+        or not isinstance(payload.get("record"), dict)
+    ):
+        logger.warning("%s: shard of another format skipped", path)
+        return None
+    return payload
 
 
 def hash_sources(root: Path, parts: Sequence[str]) -> str:
@@ -365,8 +378,10 @@ def gather_records(
     """Every row's record in manifest order, read from the shards on disk; the rows' geometry files.
 
     Reading the shards back (rather than keeping the results in memory) gives fresh and resumed
-    runs the same bytes. Payloads that carry ``geometry`` get their ``OUT/geometry/<row>.json``
-    (:func:`write_geometry_files`, the row numbered as in ``manifest["row"]``).
+    runs the same bytes. They are read one at a time: payloads that carry ``geometry`` get their
+    ``OUT/geometry/<row>.json`` at once (:func:`write_geometry_files`, the row numbered as in
+    ``manifest["row"]``) and only the records stay in memory, so a long run's memory does not grow
+    with the geometry of its captures.
 
     Parameters
     ----------
@@ -386,23 +401,24 @@ def gather_records(
     list of dict
         One record per manifest row (a copy of the shard's ``record``).
     """
-    shards = read_shards(out)
+    shard_dir = out / SHARD_DIR
     full = []
-    geometry: list[tuple[int, Mapping[str, Any]]] = []
+    written: set[str] = set()
     rows = manifest["row"].tolist() if "row" in manifest.columns else list(range(1, len(manifest) + 1))
     for i, (record, fp) in enumerate(zip(records, fingerprints, strict=True)):
         if fp is not None:  # a valid row: its result is in a shard (or transient)
-            payload = shards.get(fp) or transient.get(fp)
+            path = shard_dir / f"{fp}.json"
+            payload = (_read_shard(path) if path.is_file() else None) or transient.get(fp)
             if payload is None:  # cannot happen unless the shard folder was changed under us
                 plant_id, view = str(manifest["plant_id"].iloc[i]), str(manifest["view"].iloc[i])
                 record = failed_record(plant_id, view, "result lost: no shard written")
             else:
                 record = dict(payload["record"])
                 if payload.get("geometry") is not None:
-                    geometry.append((int(rows[i]), {"row": int(rows[i]), "fingerprint": fp, "record": record,
-                                                    "geometry": payload["geometry"]}))
+                    written.add(_write_geometry(out, int(rows[i]), {"row": int(rows[i]), "fingerprint": fp,
+                                                                    "record": record, "geometry": payload["geometry"]}))
         full.append(record)
-    write_geometry_files(out, geometry)
+    _drop_stale_geometry(out, written)
     return full
 
 
@@ -424,19 +440,30 @@ def write_geometry_files(out: Path, items: Sequence[tuple[int, Mapping[str, Any]
     items : sequence of (int, mapping)
         ``(row, content)`` per row that has geometry.
     """
-    gdir = Path(out) / GEOMETRY_DIR
-    if not items and not gdir.is_dir():
+    out = Path(out)
+    if not items and not (out / GEOMETRY_DIR).is_dir():
         return
+    _drop_stale_geometry(out, {_write_geometry(out, row, content) for row, content in items})
+
+
+def _write_geometry(out: Path, row: int, content: Mapping[str, Any]) -> str:
+    """Write ``out/geometry/<row>.json`` unless its bytes would not change; its file name."""
+    gdir = out / GEOMETRY_DIR
     gdir.mkdir(parents=True, exist_ok=True)
-    keep = set()
-    for row, content in items:
-        path = gdir / f"{row}.json"
-        text = json.dumps(to_jsonable(content)) + "\n"
-        keep.add(path.name)
-        with contextlib.suppress(OSError):
-            if path.read_text(encoding="utf-8") == text:
-                continue
-        write_atomic(path, text)
+    path = gdir / f"{row}.json"
+    text = json.dumps(to_jsonable(content)) + "\n"
+    with contextlib.suppress(OSError):
+        if path.read_text(encoding="utf-8") == text:
+            return path.name
+    write_atomic(path, text)
+    return path.name
+
+
+def _drop_stale_geometry(out: Path, keep: set[str]) -> None:
+    """Remove ``out/geometry/<digits>.json`` files not in ``keep`` (and sync the folder)."""
+    gdir = out / GEOMETRY_DIR
+    if not gdir.is_dir():
+        return
     for path in gdir.glob("*.json"):
         if path.stem.isdigit() and path.name not in keep:
             path.unlink(missing_ok=True)
