@@ -103,3 +103,10 @@ def test_a_head_detected_twice_is_one_head_but_an_overlapping_neighbour_is_anoth
     res, depth = _scene([(100, 60, 160, 120, 1300.0, 0.9), (140, 90, 190, 150, 900.0, 0.7)])
     choice = choose_head(res, depth, FX, FY, CX, CY)
     assert choice.n_heads == 2 and res.boxes[choice.index].tolist() == [140, 90, 190, 150]
+
+
+def test_two_pieces_of_one_band_are_one_head():
+    # a side view's band in two pieces, left and right, 80 mm apart in depth, and no disc detection
+    res, depth = _scene([], [(100, 100, 150, 130, 820.0, 0.6), (160, 100, 215, 130, 740.0, 0.5)])
+    choice = choose_head(res, depth, FX, FY, CX, CY)
+    assert choice.n_heads == 1 and choice.index == 0

@@ -146,6 +146,12 @@ def _centre_inside(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(b[0] <= cx <= b[2] and b[1] <= cy <= b[3])
 
 
+def _rows_overlap(a: np.ndarray, b: np.ndarray) -> float:
+    """Shared rows of two xyxy boxes, as a fraction of the shorter box's height."""
+    shared = min(a[3], b[3]) - max(a[1], b[1])
+    return max(shared, 0.0) / max(min(a[3] - a[1], b[3] - b[1]), 1e-9)
+
+
 def _centre_mm(box: np.ndarray, z: float, intrinsics: tuple[float, float, float, float]) -> np.ndarray:
     """A box centre back-projected at depth ``z`` (mm, camera frame)."""
     fx, fy, cx, cy = intrinsics
@@ -173,12 +179,13 @@ def distinct_heads(first: SegResult, depth_mm: np.ndarray, intrinsics: tuple[flo
     Returns
     -------
     list of int
-        Detection indices, by descending score, one per head. A detection is the same head as a
-        kept one when, of the same class, its box centre lies inside the other's box (or the other
-        way round) at a median depth within ``rule.same_head_mm`` (a fragment, a duplicate; at
-        another depth it is a neighbour that overlaps in the image); of the other class (a disc and
-        its band), when their back-projected box centres are closer than 0.75 of the larger 3-D box
-        width (a head's radius and a half).
+        Detection indices, by descending score, one per head. Two disc-surface detections are one
+        head when the box centre of one lies inside the other's box at a median depth within
+        ``rule.same_head_mm`` (a fragment, a duplicate; at another depth it is a neighbour that
+        overlaps in the image); a disc and a band, or two bands (a side view's band often comes in
+        pieces whose depths differ by the head's size), when their back-projected box centres are
+        closer than 0.75 of the larger 3-D box width (a head's radius and a half; for two bands
+        sharing at least half their rows, the width of the two boxes together).
     """
     rule = TargetRule() if rule is None else rule
     fx = intrinsics[0]
@@ -190,10 +197,15 @@ def distinct_heads(first: SegResult, depth_mm: np.ndarray, intrinsics: tuple[flo
         same = False
         for k, zk in kept:
             bk = first.boxes[k]
-            if first.classes[k] == first.classes[i] or not (math.isfinite(z) and math.isfinite(zk)):
+            both_discs = first.classes[k] == first.classes[i] == SURFACE
+            if both_discs or not (math.isfinite(z) and math.isfinite(zk)):
                 same = (_centre_inside(b, bk) or _centre_inside(bk, b)) and not abs(z - zk) >= rule.same_head_mm
-            else:
+            else:  # a disc and its band, or two pieces of one band (its sides lie at different depths)
                 width = max(max(b[2] - b[0], b[3] - b[1]) * z, max(bk[2] - bk[0], bk[3] - bk[1]) * zk) / fx
+                if first.classes[k] == first.classes[i] == EDGE and _rows_overlap(b, bk) >= 0.5:
+                    # side by side in the same rows: the pieces span the band together
+                    union = max(b[2], bk[2]) - min(b[0], bk[0])
+                    width = max(width, union * (z + zk) / 2 / fx)
                 same = float(np.linalg.norm(_centre_mm(b, z, intrinsics) - _centre_mm(bk, zk, intrinsics))) < 0.75 * width
             if same:
                 break
