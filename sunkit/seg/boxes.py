@@ -10,7 +10,6 @@ The anchor helpers (``make_anchors``, ``dist2bbox``, ``bbox2dist``) live with th
 from __future__ import annotations
 
 import math
-
 from typing import TYPE_CHECKING
 
 import numpy as np
