@@ -8,11 +8,12 @@ import pytest
 
 from sunkit.io import rasterize_labels, read_labels, read_samples
 from sunkit.synth import generate_dataset
+from sunkit.synth.field import OCCLUDER_PART, field_part_names, outline_hidden
 from sunkit.synth.head import N_SECTORS
 from sunkit.synth.mesh import Part
 from sunkit.synth.profiles import FIELD_KEYS, PROFILES, get_profile
 from sunkit.synth.render import BAND_ID, DISC_ID
-from sunkit.synth.scene import HEAD_PARTS, OCCLUDER_PART, PART_NAMES, field_part_names, outline_hidden
+from sunkit.synth.scene import HEAD_PARTS, PART_NAMES
 from sunkit.synth.writer import plant_scene, synthesize_plant
 
 SCALE = 0.25

@@ -117,7 +117,7 @@ class OnnxSegModel:
     path : path
         ONNX file of :func:`export_inference_onnx`.
     threads : int or None
-        Intra-op threads; None: :func:`sunkit.seg.predict.default_intra_op_threads` (what the process
+        Intra-op threads; None: :func:`sunkit.seg.threads.default_intra_op_threads` (what the process
         was given).
 
     Attributes
@@ -135,7 +135,7 @@ class OnnxSegModel:
     def __init__(self, path: str | os.PathLike[str], *, threads: int | None = None) -> None:
         import onnxruntime as ort
 
-        from sunkit.seg.predict import default_intra_op_threads
+        from sunkit.seg.threads import default_intra_op_threads
 
         self.path = Path(path)
         self.threads = int(threads or default_intra_op_threads())

@@ -45,11 +45,9 @@ torch (:func:`sunkit.seg.onnx_backend.cached_onnx_model`), which keeps a run's s
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import os
-import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -62,6 +60,7 @@ from sunkit.seg.masks import paste_result, soft_masks_in_boxes
 from sunkit.seg.nms import non_max_suppression
 from sunkit.seg.predict_config import PredictConfig
 from sunkit.seg.result import CropPrediction, Refiner, SegResult, SoftMask, SoftPass, SoftResult
+from sunkit.seg.threads import default_intra_op_threads, intra_op_threads, sync_torch_threads
 from sunkit.seg.tta import fuse_mirrored, place_probabilities
 from sunkit.seg.weights import DEFAULT_EDGE_WEIGHTS, DEFAULT_REFINER, DEFAULT_WEIGHTS
 
@@ -297,62 +296,6 @@ class Predictor:
             inst_np = np.zeros((0, h0, w0), dtype=bool)
         res = SegResult.from_detections(inst_np, boxes_np, scores_np, cls_np, cfg.num_classes, cfg.merge)
         return SoftPass(res, best)
-
-
-#: The numbers of :func:`intra_op_threads` blocks in force, innermost last, each with the torch
-#: thread count to restore when torch was loaded (before the block, or inside it by a torch model).
-_THREAD_BLOCKS: list[dict[str, int | None]] = []
-
-
-def default_intra_op_threads() -> int:
-    """Intra-op threads a model loaded now takes: the innermost :func:`intra_op_threads` number; else
-    torch's, when torch is loaded; else ``OMP_NUM_THREADS``, else the cores this process may use."""
-    for block in reversed(_THREAD_BLOCKS):
-        if block["n"] is not None:
-            return int(block["n"])
-    torch = sys.modules.get("torch")
-    if torch is not None:
-        return int(torch.get_num_threads())
-    env = os.environ.get("OMP_NUM_THREADS", "")
-    if env.isdigit() and int(env) > 0:
-        return int(env)
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
-
-
-def sync_torch_threads() -> None:
-    """Give torch (just loaded by a torch model) the number of the :func:`intra_op_threads` block in
-    force, to be restored when the block ends; nothing outside a block."""
-    torch = sys.modules.get("torch")
-    for block in reversed(_THREAD_BLOCKS):
-        if block["n"] is not None:
-            if torch is not None:
-                if block["torch_before"] is None:
-                    block["torch_before"] = int(torch.get_num_threads())
-                torch.set_num_threads(int(block["n"]))
-            return
-
-
-@contextlib.contextmanager
-def intra_op_threads(n: int | None) -> Iterator[int]:
-    """Intra-op threads set to ``n`` inside the block (None: unchanged), restored after; yields the
-    number in force. An ONNX Runtime model loaded inside takes it (:func:`default_intra_op_threads`),
-    and so does torch: at once when it is loaded, else when a torch model loads it."""
-    torch = sys.modules.get("torch")
-    block: dict[str, int | None] = {"n": None if n is None else int(n), "torch_before": None}
-    if n is not None and torch is not None:
-        block["torch_before"] = int(torch.get_num_threads())
-        torch.set_num_threads(int(n))
-    _THREAD_BLOCKS.append(block)
-    try:
-        yield default_intra_op_threads()
-    finally:
-        del _THREAD_BLOCKS[next(i for i, b in enumerate(_THREAD_BLOCKS) if b is block)]
-        torch = sys.modules.get("torch")
-        if block["torch_before"] is not None and torch is not None:
-            torch.set_num_threads(int(block["torch_before"]))
 
 
 def _rgb(color) -> np.ndarray:

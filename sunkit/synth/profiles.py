@@ -4,7 +4,7 @@ A profile is a frozen dataclass of (low, high) ranges and probabilities. ``defau
 ranges of real plants and field captures; ``easy`` narrows them (little occlusion, straight
 views, mild noise) for demos and debugging; ``hard`` widens them (strong droop, heavy occlusion,
 more noise) for stress tests. ``field`` keeps the default ranges and turns on the field scene
-(:func:`sunkit.synth.scene.build_plant`): neighbouring plants with visible heads behind, beside and
+(:mod:`sunkit.synth.field`): neighbouring plants with visible heads behind, beside and
 in front of the target, and a leaf in front of the target's disc in a share of the scenes. The
 field-scene fields (:data:`FIELD_KEYS`) are zero in the other profiles: their scenes draw nothing
 for them and their ``to_dict`` leaves them out.

@@ -40,10 +40,11 @@ from sunkit.io import (
     write_samples,
 )
 from sunkit.synth.camera import MIXED_WEIGHTS, PRESETS, CameraPreset, ViewPose, choose_preset, sample_view
+from sunkit.synth.field import FieldViews, add_field_scene
 from sunkit.synth.head import N_SECTORS, HeadParams, sample_head
 from sunkit.synth.profiles import Profile, get_profile
 from sunkit.synth.render import Lighting, PlantRenderer, RenderOutput, sample_lighting
-from sunkit.synth.scene import HEAD_PARTS, FieldViews, Plant, build_plant, head_axis
+from sunkit.synth.scene import HEAD_PARTS, Plant, build_plant, head_axis
 from sunkit.synth.sensor import DepthSensor, apply_depth_sensor
 
 __all__ = ["CalliperModel", "SynthView", "SynthPlant", "PlantScene", "plant_scene", "synthesize_plant", "generate_dataset",
@@ -164,9 +165,9 @@ def plant_scene(seed: int, index: int, *, camera: str = "mixed", profile: str | 
     extent = head.diameter_mm
     poses = [sample_view(cam, v, axis, preset, prof, extent_mm=extent, ground_z_mm=ground_z) for v in VIEWS]
     dirs = [p.C / np.linalg.norm(p.C) for p in poses]
-    field = FieldViews(streams[5], poses, preset) if prof.field_scene else None
-    plant = build_plant(geo, head, prof, axis=axis, tilt_deg=tilt, ground_z_mm=ground_z, camera_dirs=dirs,
-                        field=field)
+    plant = build_plant(geo, head, prof, axis=axis, tilt_deg=tilt, ground_z_mm=ground_z, camera_dirs=dirs)
+    if prof.field_scene:  # its own random stream: the target plant is that of the same profile without it
+        plant = add_field_scene(plant, FieldViews(streams[5], poses, preset), prof)
     light = sample_lighting(cam, prof)
     renderer = PlantRenderer(plant, light, texture_seed=int(geo.integers(0, 2**31)))
     return PlantScene(plant, light, renderer, preset, poses, sens, cal, spl)
