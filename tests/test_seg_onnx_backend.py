@@ -112,3 +112,17 @@ def test_a_cached_onnx_predictor_loads_and_predicts_without_torch(tmp_path, monk
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False", out.stderr
+
+
+def test_intra_op_threads_blocks_nest_and_restore():
+    from sunkit.seg.threads import default_intra_op_threads, intra_op_threads
+
+    before = torch.get_num_threads()
+    with intra_op_threads(1) as n:
+        assert n == 1 and default_intra_op_threads() == 1 and torch.get_num_threads() == 1
+        with intra_op_threads(None) as m:  # reads, sets nothing
+            assert m == 1
+        with intra_op_threads(2):
+            assert default_intra_op_threads() == 2
+        assert default_intra_op_threads() == 1
+    assert torch.get_num_threads() == before

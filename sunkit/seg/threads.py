@@ -11,21 +11,23 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
+import threading
 from collections.abc import Iterator
 
 __all__ = ["default_intra_op_threads", "intra_op_threads", "sync_torch_threads"]
 
-#: The numbers of :func:`intra_op_threads` blocks in force, innermost last, each with the torch
-#: thread count to restore when torch was loaded (before the block, or inside it by a torch model).
+#: The :func:`intra_op_threads` blocks that set a number, innermost last, each with the torch thread
+#: count to restore when torch was loaded (before the block, or inside it by a torch model).
 _THREAD_BLOCKS: list[dict[str, int | None]] = []
+_LOCK = threading.Lock()  # the pipeline's threads read the number while the main thread's block is set
 
 
 def default_intra_op_threads() -> int:
     """Intra-op threads a model loaded now takes: the innermost :func:`intra_op_threads` number; else
     torch's, when torch is loaded; else ``OMP_NUM_THREADS``, else the cores this process may use."""
-    for block in reversed(_THREAD_BLOCKS):
-        if block["n"] is not None:
-            return int(block["n"])
+    with _LOCK:
+        if _THREAD_BLOCKS:
+            return int(_THREAD_BLOCKS[-1]["n"])
     torch = sys.modules.get("torch")
     if torch is not None:
         return int(torch.get_num_threads())
@@ -42,13 +44,12 @@ def sync_torch_threads() -> None:
     """Give torch (just loaded by a torch model) the number of the :func:`intra_op_threads` block in
     force, to be restored when the block ends; nothing outside a block."""
     torch = sys.modules.get("torch")
-    for block in reversed(_THREAD_BLOCKS):
-        if block["n"] is not None:
-            if torch is not None:
-                if block["torch_before"] is None:
-                    block["torch_before"] = int(torch.get_num_threads())
-                torch.set_num_threads(int(block["n"]))
-            return
+    with _LOCK:
+        if _THREAD_BLOCKS and torch is not None:
+            block = _THREAD_BLOCKS[-1]
+            if block["torch_before"] is None:
+                block["torch_before"] = int(torch.get_num_threads())
+            torch.set_num_threads(int(block["n"]))
 
 
 @contextlib.contextmanager
@@ -56,16 +57,21 @@ def intra_op_threads(n: int | None) -> Iterator[int]:
     """Intra-op threads set to ``n`` inside the block (None: unchanged), restored after; yields the
     number in force. An ONNX Runtime model loaded inside takes it (:func:`default_intra_op_threads`),
     and so does torch: at once when it is loaded, else when a torch model loads it."""
-    torch = sys.modules.get("torch")
-    block: dict[str, int | None] = {"n": None if n is None else int(n), "torch_before": None}
-    if n is not None and torch is not None:
-        block["torch_before"] = int(torch.get_num_threads())
-        torch.set_num_threads(int(n))
-    _THREAD_BLOCKS.append(block)
-    try:
+    if n is None:  # nothing set: only the number in force
         yield default_intra_op_threads()
+        return
+    torch = sys.modules.get("torch")
+    block: dict[str, int | None] = {"n": int(n), "torch_before": None}
+    with _LOCK:
+        if torch is not None:
+            block["torch_before"] = int(torch.get_num_threads())
+            torch.set_num_threads(int(n))
+        _THREAD_BLOCKS.append(block)
+    try:
+        yield int(n)
     finally:
-        del _THREAD_BLOCKS[next(i for i, b in enumerate(_THREAD_BLOCKS) if b is block)]
-        torch = sys.modules.get("torch")
-        if block["torch_before"] is not None and torch is not None:
-            torch.set_num_threads(int(block["torch_before"]))
+        with _LOCK:
+            del _THREAD_BLOCKS[next(i for i, b in enumerate(_THREAD_BLOCKS) if b is block)]
+            torch = sys.modules.get("torch")
+            if block["torch_before"] is not None and torch is not None:
+                torch.set_num_threads(int(block["torch_before"]))
