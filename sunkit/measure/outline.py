@@ -161,20 +161,9 @@ def outline_occlusion(
 ) -> tuple[float, float]:
     """Shares of a region's outline that a nearer surface hides, and that have no depth beside them.
 
-    The shares of :func:`outline_occlusion_points` (the per-point test).
-
-    Parameters
-    ----------
-    depth_mm : (H, W) float
-        Depth image, mm (0 or NaN = no depth).
-    mask : (H, W) bool
-        The region, in the same frame.
-    uv : (K, 2) float
-        Outline points (u, v), pixels in the same frame.
-    z_mm : (K,) float
-        The region's depth (camera z) at each outline point, mm.
-    margin_mm : float
-        How much nearer an occluder must be.
+    The shares of :func:`outline_occlusion_points` (the per-point test), whose parameters these are:
+    ``depth_mm`` (H, W) mm, ``mask`` (H, W) bool, ``uv`` (K, 2) px, ``z_mm`` (K,) mm, ``margin_mm``
+    and ``steps_px``.
 
     Returns
     -------
