@@ -88,6 +88,7 @@ FLAG_TEXT = {
     "outline_circle_fit": "little of the outline is visible: a circle through the visible arc gave the diameter",
     "mask_depth_split": "part of the mask lay at another depth (a touching neighbour's head) and was removed",
     "views_disagree": "the front and side diameters disagree far beyond their uncertainty: the larger is used",
+    "target_ambiguous": "the image showed several heads and two were about as likely to be the plant measured",
 }
 """What each quality flag of ``views.csv`` / ``plants.csv`` means, in words (the report's glossary)."""
 
