@@ -132,8 +132,9 @@ class MeasureConfig:
         depth beside them do not count (a sky beyond the sensor's range has none either).
     exclude_hidden_outline : bool
         Hidden outline points (``occluder_margin_mm``) are left out of the front view's ellipse fit,
-        which then goes through the visible arc only (the occluder's edge would draw it in), and
-        out of the side view's band-plane fits. Points with no depth beside them stay in.
+        which then goes through the visible arc only (the occluder's edge would draw it in). Points
+        with no depth beside them stay in. The side view's band planes still use every outline
+        point (its hidden share is reported, ``outline_hidden_fraction``).
     min_visible_outline : float
         A front view whose visible outline (hidden points left out) covers less than this share
         of the directions around the fitted disc centre (``outline_visible_arc``) fails (flag

@@ -187,7 +187,8 @@ def _backdrop(rng: np.random.Generator, z_ground: float) -> Part:
 
 
 def _neighbour(rng: np.random.Generator, foot: np.ndarray, height: float, color: np.ndarray) -> list[Part]:
-    """A neighbouring plant without a visible head: a stem with a few leaves."""
+    """A neighbouring plant without a visible head: a stem with a few leaves (neighbours with heads
+    are a field scene's, :mod:`sunkit.synth.field`)."""
     top = foot + np.array([*rng.normal(0.0, 60.0, 2), height])
     path = _bezier(foot, foot + (top - foot) * 0.33, foot + (top - foot) * 0.66 + np.array([*rng.normal(0, 40, 2), 0]),
                    top, 10)
