@@ -187,7 +187,12 @@ def distinct_heads(first: SegResult, depth_mm: np.ndarray, intrinsics: tuple[flo
         closer than 0.75 of the larger 3-D box width (a head's radius and a half; for two bands
         sharing at least half their rows, the width of the two boxes together).
     """
-    rule = TargetRule() if rule is None else rule
+    return [i for i, _ in _heads_with_depth(first, depth_mm, intrinsics, TargetRule() if rule is None else rule)]
+
+
+def _heads_with_depth(first: SegResult, depth_mm: np.ndarray, intrinsics: tuple[float, float, float, float],
+                      rule: TargetRule) -> list[tuple[int, float]]:
+    """:func:`distinct_heads` with each head's median depth (mm, NaN without depth)."""
     fx = intrinsics[0]
     kept: list[tuple[int, float]] = []
     for i in np.flatnonzero(np.isin(first.classes, (SURFACE, EDGE)) & (first.scores > rule.conf)):
@@ -211,7 +216,7 @@ def distinct_heads(first: SegResult, depth_mm: np.ndarray, intrinsics: tuple[flo
                 break
         if not same:
             kept.append((i, z))
-    return [k for k, _ in kept]
+    return kept
 
 
 def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx: float, cy: float,
@@ -239,11 +244,10 @@ def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx
         told apart.
     """
     rule = TargetRule() if rule is None else rule
-    idx = distinct_heads(first, depth_mm, (fx, fy, cx, cy), rule)
+    heads = _heads_with_depth(first, depth_mm, (fx, fy, cx, cy), rule)
     costs: dict[int, dict[str, float]] = {}
-    for i in idx:
+    for i, z in heads:
         x1, y1, x2, y2 = (float(v) for v in first.boxes[i])
-        z = _median_depth(depth_mm, first.instance_masks[i], first.boxes[i])
         u, v = (x1 + x2) / 2 - 0.5, (y1 + y2) / 2 - 0.5  # pixel-edge to OpenCV pixel-centre coordinates
         off = math.degrees(math.atan(math.hypot((u - cx) / fx, (v - cy) / fy)))
         width = max(x2 - x1, y2 - y1) * z / fx if math.isfinite(z) else float("nan")
@@ -253,14 +257,14 @@ def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx
                     "centre_mm": _centre_mm(first.boxes[i], z, (fx, fy, cx, cy))}
     plausible = sorted((c["cost"], i) for i, c in costs.items() if math.isfinite(c["cost"]))
     if not plausible:
-        return HeadChoice(None, len(idx), 0, False, float("inf"), costs=costs, intrinsics=(fx, fy, cx, cy))
+        return HeadChoice(None, len(heads), 0, False, float("inf"), costs=costs, intrinsics=(fx, fy, cx, cy))
     best_cost, best = plausible[0]
     margin = plausible[1][0] - best_cost if len(plausible) > 1 else float("inf")
     if margin < rule.indistinct_deg:
         raise MeasurementError(
             f"target head cannot be told apart: {len(plausible)} heads of plausible size, the two most "
             f"central within {margin:.1f} deg of each other (indistinct below {rule.indistinct_deg} deg)")
-    return HeadChoice(best, len(idx), len(plausible), margin < rule.ambiguous_deg, float(margin),
+    return HeadChoice(best, len(heads), len(plausible), margin < rule.ambiguous_deg, float(margin),
                       first.boxes[best].astype(np.float64), costs[best]["depth_mm"], costs, (fx, fy, cx, cy))
 
 
