@@ -9,7 +9,10 @@ any setting without measuring again. The fusion is sunkit's own (``fuse_plant``)
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/tune_uncertainty.py /tmp/unc/tune --out /tmp/unc/tune_unit
 
 prints the coverage of the default constants and a grid of the thickness constants
-(``benchmarks/measurement.md``, "Uncertainty per number").
+(``benchmarks/measurement.md``, "Uncertainty per number"). Several sets are pooled (plant ids kept
+apart) and reported one by one and together:
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/tune_uncertainty.py /tmp/unc/tune runs/tuneall --out /tmp/unc/pool
 """
 
 from __future__ import annotations
@@ -57,34 +60,54 @@ def coverage(views: list[tuple[dict, dict]], truth: pd.DataFrame, c: MeasureConf
     return uncertainty_coverage(plants, truth).set_index("trait")
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("data", type=Path, help="a synthetic set (samples.csv, truth.csv)")
-    ap.add_argument("--out", type=Path, required=True, help="run folder of the unit-constant measurement")
-    ap.add_argument("--fuse", default="front")
-    args = ap.parse_args()
-    unit = MeasureConfig(**UNIT)
-    run_measure(args.data / "samples.csv", args.out, masks="labels", fuse=args.fuse, config=unit, progress=False,
+def _load(data: Path, out: Path, fuse: str, prefix: str) -> tuple[list, pd.DataFrame]:
+    """Measure ``data`` at unit constants into ``out`` (resumable) and read its views' budget terms
+    and truth, plant ids prefixed with ``prefix`` so that several sets can be pooled."""
+    run_measure(data / "samples.csv", out, masks="labels", fuse=fuse, config=MeasureConfig(**UNIT), progress=False,
                 resume=True)
     views = []
-    for path in sorted((args.out / "geometry").glob("*.json"), key=lambda p: int(p.stem)):
+    for path in sorted((out / "geometry").glob("*.json"), key=lambda p: int(p.stem)):
         doc = json.loads(path.read_text())
-        views.append((doc["record"], doc["geometry"]["budgets"]))
-    truth = read_plants(args.data / "truth.csv")
-    default = coverage(views, truth, MeasureConfig(), args.fuse)
-    print("default constants:")
-    print(default[["n", "n_within", "coverage", "median_u_mm"]].to_string())
+        record = dict(doc["record"], plant_id=prefix + doc["record"]["plant_id"])
+        views.append((record, doc["geometry"]["budgets"]))
+    truth = read_plants(data / "truth.csv")
+    truth = truth.assign(plant_id=prefix + truth["plant_id"].astype(str))
+    return views, truth
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("data", type=Path, nargs="+", help="synthetic or labelled sets (samples.csv, truth.csv)")
+    ap.add_argument("--out", type=Path, required=True,
+                    help="run folder of the unit-constant measurement (with several sets: one subfolder each)")
+    ap.add_argument("--fuse", default="front")
+    args = ap.parse_args()
+    parts = {}
+    for i, d in enumerate(args.data):
+        many = len(args.data) > 1
+        parts[d.name if many else "all"] = _load(d, args.out / f"{i}_{d.name}" if many else args.out, args.fuse,
+                                                 f"s{i}:" if many else "")
+    if len(parts) > 1:
+        parts["all"] = ([v for vs, _ in parts.values() for v in vs], pd.concat([t for _, t in parts.values()]))
+
+    def cov(c: MeasureConfig, trait: str) -> dict[str, float]:
+        return {name: coverage(v, t, c, args.fuse).loc[trait, "coverage"] for name, (v, t) in parts.items()}
+
+    for name, (v, t) in parts.items():
+        print(f"default constants, {name}:")
+        print(coverage(v, t, MeasureConfig(), args.fuse)[["n", "n_within", "coverage", "median_u_mm"]].to_string())
     for e in (0.08, 0.1, 0.12):
-        cov = coverage(views, truth, MeasureConfig(u_edge_disc_px=e), args.fuse)
-        print(f"u_edge_disc_px={e}: diameter coverage {cov.loc['diameter', 'coverage']:.3f}")
+        print(f"u_edge_disc_px={e}: diameter coverage",
+              {k: round(x, 3) for k, x in cov(MeasureConfig(u_edge_disc_px=e), "diameter").items()})
     rows = []
     for e, m, a in itertools.product((0.4, 0.5, 0.6, 0.7, 0.8), (30, 40, 50, 60, 80), (0.05, 0.1)):
         cfg = MeasureConfig(u_edge_band_px=e, u_plane_corr_points=m, u_axis_band=a)
-        rows.append((e, m, a, coverage(views, truth, cfg, args.fuse).loc["thickness", "coverage"]))
-    grid = pd.DataFrame(rows, columns=["u_edge_band_px", "u_plane_corr_points", "u_axis_band", "coverage"])
+        rows.append({"u_edge_band_px": e, "u_plane_corr_points": m, "u_axis_band": a, **cov(cfg, "thickness")})
+    grid = pd.DataFrame(rows)
     for a, part in grid.groupby("u_axis_band"):
-        print(f"thickness coverage, u_axis_band={a}:")
-        print(part.pivot_table(index="u_edge_band_px", columns="u_plane_corr_points", values="coverage").round(3))
+        for name in parts:
+            print(f"thickness coverage, u_axis_band={a}, {name}:")
+            print(part.pivot_table(index="u_edge_band_px", columns="u_plane_corr_points", values=name).round(3))
 
 
 if __name__ == "__main__":

@@ -4,7 +4,9 @@ import pytest
 from sunkit.errors import DataFileError, LabelError
 from sunkit.io import (
     LabelInstance,
+    mask_outlines_px,
     merge_fragments,
+    outline_masks,
     polygons_from_mask,
     rasterize_labels,
     read_labels,
@@ -138,3 +140,20 @@ def test_rasterize_polygons_matches_pixel_centre_rule():
     yy, xx = np.mgrid[:45, :50]
     ref = _inside_even_odd(xx + 0.5, yy + 0.5, poly)
     assert np.array_equal(rasterize_polygons([poly], 45, 50), ref)
+
+
+def test_mask_outlines_px_round_trip_keeps_each_class_and_drops_nothing_big():
+    yy, xx = np.mgrid[:120, :160]
+    disc = (xx - 80.0) ** 2 + (yy - 60.0) ** 2 <= 40.0**2
+    band = np.zeros_like(disc)
+    band[100:108, 50:110] = True
+    band[10:14, 10:20] = True  # a second fragment
+    outlines = mask_outlines_px(np.stack([disc, band]))
+    assert set(outlines) == {"disc_surface", "disc_edge"}
+    assert len(outlines["disc_surface"]) == 1 and len(outlines["disc_edge"]) == 2
+    assert all(isinstance(v, float) for p in outlines["disc_edge"] for xy in p for v in xy)  # JSON-ready
+    back = outline_masks(outlines, 120, 160)
+    for got, want in zip(back, (disc, band), strict=True):
+        assert (got & want).sum() / (got | want).sum() > 0.9
+    assert not outline_masks({"disc_surface": []}, 120, 160).any()
+

@@ -168,6 +168,26 @@ def test_thumbnails_of_a_model_run_use_its_overlay_pngs(run, tmp_path):
     assert near_cyan(thumbs[0].image) > 20 and near_cyan(thumbs[1].image) == 0
 
 
+def test_a_model_run_stores_the_models_mask_outlines_and_its_thumbnails_draw_them(run, tmp_path):
+    from sunkit.plots import MASK_COLORS, run_thumbnails
+
+    data, _, _ = run
+    out = tmp_path / "model"
+    run_measure(data / "samples.csv", out, masks="model", progress=False)
+    docs = [json.loads(p.read_text()) for p in sorted((out / "geometry").glob("*.json"))]
+    assert docs, "the model run measured no view"
+    assert all(set(d["mask_outlines"]) == {"disc_surface", "disc_edge"} for d in docs)
+    assert all(d["mask_outlines"]["disc_surface"] for d in docs if d["record"]["view"] == "front")
+    pid = docs[0]["record"]["plant_id"]
+    thumbs = run_thumbnails(out, [pid])[pid]
+    drawn = [t for t in thumbs if t.note.startswith("mask outlines: the model's masks")]
+    assert drawn
+    near_cyan = [int((np.abs(t.image.astype(int) - np.asarray(MASK_COLORS[0])).max(axis=2) < 50).sum()) for t in drawn]
+    assert max(near_cyan) > 20
+    # a label-mask run stores none: its thumbnails outline the label polygons instead
+    assert all("mask_outlines" not in json.loads(p.read_text()) for p in (run[1] / "geometry").glob("*.json"))
+
+
 def test_report_without_errors_pictures_the_flagged_plants(run, tmp_path):
     _, out, _ = run
     plants = pd.read_csv(out / "plants.csv", dtype={"plant_id": str}).assign(flags=["", "side:axis_from_band"])

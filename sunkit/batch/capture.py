@@ -23,7 +23,7 @@ from threadpoolctl import threadpool_limits
 from sunkit import measure
 from sunkit.batch.shards import SHARD_SCHEMA, to_jsonable
 from sunkit.errors import DataFileError, MeasurementError, SunkitError, ValidationError
-from sunkit.io import Capture, LabelInstance, rasterize_labels, read_capture, read_labels
+from sunkit.io import Capture, LabelInstance, mask_outlines_px, rasterize_labels, read_capture, read_labels
 from sunkit.measure.config import MeasureConfig
 from sunkit.measure.results import ViewMeasurement
 from sunkit.seg.predict_config import PredictConfig
@@ -330,7 +330,8 @@ def measure_task(task: MeasureTask) -> dict[str, Any]:
         (the traceback text of an unexpected error, else ``None``) and ``geometry``
         (``MeasuredGeometry.to_dict()`` of what the view fitted, mm, camera frame; ``None`` for a
         failed view), which :func:`sunkit.batch.shards.gather_records` writes to
-        ``OUT/geometry/<row>.json``.
+        ``OUT/geometry/<row>.json``; with model masks and a geometry also ``mask_outlines``
+        (:func:`sunkit.io.mask_outlines_px`, what the model segmented, for the report's thumbnails).
     """
     with threadpool_limits(limits=1, user_api="blas"):  # same numbers in every mode, no oversubscription
         return finish_task(task, prepare_task(task))
@@ -439,6 +440,7 @@ def finish_task(task: MeasureTask, prepared: PreparedCapture) -> dict[str, Any]:
         record.setdefault("error", None)
         if measurement.geometry is not None:
             geometry = measurement.geometry.to_dict()
+    outlines = mask_outlines_px(prepared.masks) if geometry is not None and task.masks == "model" else None
     return {
         "schema": SHARD_SCHEMA,
         "fingerprint": task.fingerprint,
@@ -448,7 +450,9 @@ def finish_task(task: MeasureTask, prepared: PreparedCapture) -> dict[str, Any]:
         "record": record,
         "traceback": tb,
         "geometry": geometry,
+        **({} if outlines is None else {"mask_outlines": outlines}),
     }
+
 
 
 def read_view_geometry(path: str | os.PathLike[str]) -> ViewMeasurement:

@@ -30,6 +30,8 @@ __all__ = [
     "polygons_from_mask",
     "merge_fragments",
     "CLASS_NAMES",
+    "mask_outlines_px",
+    "outline_masks",
 ]
 
 CLASS_NAMES = ("disc_surface", "disc_edge")
@@ -248,6 +250,41 @@ def polygons_from_mask(
         polys.append((area, pts / np.array([w, h], dtype=np.float64)))
     polys.sort(key=lambda t: -t[0])
     return [np.clip(p, 0.0, 1.0) for _, p in polys]
+
+
+def mask_outlines_px(masks: np.ndarray) -> dict[str, list]:
+    """Each class mask's outer outlines as pixel polygons (holes left out), to draw them later.
+
+    Parameters
+    ----------
+    masks : (2, H, W) bool
+        Disc-surface and disc-edge masks (:data:`CLASS_NAMES` order).
+
+    Returns
+    -------
+    dict
+        ``{"disc_surface": [...], "disc_edge": [...]}``: per class, polygons as lists of ``[x, y]``
+        pixel coordinates (0.1 px), largest first, simplified to half a pixel.
+    """
+    out = {}
+    for name, m in zip(CLASS_NAMES, np.asarray(masks, dtype=bool), strict=True):
+        rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+        if not len(rows):
+            out[name] = []
+            continue
+        # traced inside the mask's box (one pixel of margin): the cost follows the head, not the image
+        r0, c0 = max(rows[0] - 1, 0), max(cols[0] - 1, 0)
+        crop = m[r0:rows[-1] + 2, c0:cols[-1] + 2]
+        scale = np.array(crop.shape[::-1], dtype=np.float64)
+        out[name] = [np.round(p * scale + (c0, r0), 1).tolist()
+                     for p in polygons_from_mask(crop, upsample=2, tolerance_px=0.5)]
+    return out
+
+
+def outline_masks(outlines: dict, height: int, width: int) -> np.ndarray:
+    """The class masks of :func:`mask_outlines_px`'s polygons: (2, H, W) bool (holes filled)."""
+    return np.stack([rasterize_polygons([np.asarray(p, dtype=np.float64) for p in outlines.get(name) or []],
+                                        height, width) for name in CLASS_NAMES])
 
 
 def merge_fragments(instances: list[LabelInstance]) -> dict[int, list[LabelInstance]]:

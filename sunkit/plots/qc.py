@@ -8,7 +8,8 @@ with what was measured on it (:func:`sunkit.plots.qc_thumbnail`):
   :func:`sunkit.plots.write_overlay` writes it for a manifest row; or the PNG of ``sunkit segment
   --save-overlays`` in ``<run>/overlays/`` or in ``overlays/`` beside the manifest, a manifest
   written by ``sunkit segment``), else the label polygons when the run measured them (``--masks
-  labels``); a run on model masks stores no masks, so without an overlay it shows no mask outline;
+  labels``), else the model's mask outlines that a model-mask run stores in the view's geometry file
+  (``mask_outlines``; a view that failed has no geometry file, so no outline);
 - the geometry the view fitted (``<run>/geometry/<row>.json``): outline points green on the fitted
   model and orange off it, the fitted ellipse or the band's boundary circles in white.
 """
@@ -24,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from sunkit.errors import SunkitError
-from sunkit.io import rasterize_labels, read_color, read_intrinsics, read_labels, read_samples
+from sunkit.io import outline_masks, rasterize_labels, read_color, read_intrinsics, read_labels, read_samples
 from sunkit.plots.overlays import _overlay_names, qc_thumbnail
 
 __all__ = ["ViewThumbnail", "read_run_provenance", "run_thumbnails"]
@@ -81,6 +82,16 @@ def _manifest(prov: dict) -> Path | None:
     return Path(paths[0]) if paths and Path(paths[0]).is_file() else None
 
 
+def _model_outlines(path: Path) -> dict | None:
+    """The model's mask outlines stored in a geometry file (``mask_outlines``), or None."""
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    outlines = doc.get("mask_outlines") if isinstance(doc, dict) else None
+    return outlines if isinstance(outlines, dict) else None
+
+
 def _thumbnail(row, name: str, run: Path, manifest: Path, masks_source: str | None, max_side_px: int
                ) -> ViewThumbnail:
     from sunkit.batch.capture import read_view_geometry  # the geometry file's reader
@@ -90,6 +101,7 @@ def _thumbnail(row, name: str, run: Path, manifest: Path, masks_source: str | No
         color = read_color(row["color"])
         intr = read_intrinsics(row["intrinsics"])
         notes, masks = [], None
+        gpath = run / "geometry" / f"{int(row['row'])}.json"
         candidates = (run / "overlays" / f"{int(row['row'])}.png", run / "overlays" / name,
                       manifest.parent / "overlays" / name)
         overlay = next((p for p in candidates if p.is_file()), None)
@@ -100,10 +112,12 @@ def _thumbnail(row, name: str, run: Path, manifest: Path, masks_source: str | No
         elif masks_source == "labels" and row.get("labels"):
             masks = rasterize_labels(read_labels(row["labels"], num_classes=2), *color.shape[:2], num_classes=2)
             notes.append("mask outlines: label polygons")
+        elif (outlines := _model_outlines(gpath)) is not None:
+            masks = outline_masks(outlines, *color.shape[:2])
+            notes.append("mask outlines: the model's masks")
         else:
-            notes.append("no mask outline: a run on model masks stores none (sunkit segment --save-overlays draws them)")
+            notes.append("no mask outline: none stored for this view (sunkit segment --save-overlays draws them)")
         geometry = None
-        gpath = run / "geometry" / f"{int(row['row'])}.json"
         if gpath.is_file():
             geometry = read_view_geometry(gpath).geometry
             notes.append("measured outline and fit")
