@@ -3,7 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/eval_field.py DATA --out DIR [--masks model labels] [--targets top central]
-        [--threads 1]
+        [--threads 1] [--edge-weights PT]
 
 For each mask source and (with model masks) each ``PredictConfig.target``, runs ``sunkit measure
 DATA/samples.csv --masks M [--target T] --out DIR/M_T`` and scores ``plants.csv`` against
@@ -26,9 +26,9 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def score(plants_csv: Path, truth_csv: Path) -> dict:
-    """Agreement of one run's plants with the truth (module docstring)."""
-    plants = pd.read_csv(plants_csv, dtype={"plant_id": str})
+def score(plants_csv: Path | pd.DataFrame, truth_csv: Path) -> dict:
+    """Agreement of one run's plants (``plants.csv`` or its table) with the truth (module docstring)."""
+    plants = plants_csv if isinstance(plants_csv, pd.DataFrame) else pd.read_csv(plants_csv, dtype={"plant_id": str})
     truth = pd.read_csv(truth_csv, dtype={"plant_id": str})
     m = truth[["plant_id", "diameter_mm", "thickness_mm"]].merge(
         plants, on="plant_id", how="left", suffixes=("_true", ""))
@@ -57,6 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--masks", nargs="+", default=["model"], choices=["model", "labels"])
     p.add_argument("--targets", nargs="+", default=["top", "central"], choices=["top", "central"])
     p.add_argument("--threads", default="1")
+    p.add_argument("--edge-weights", default=None, help="single-task edge model (default: the shipped one)")
     ns = p.parse_args(argv)
     summary = {}
     for masks in ns.masks:
@@ -67,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
                 cmd = [sys.executable, "-m", "sunkit.cli", "measure", str(ns.data / "samples.csv"), "--masks", masks,
                        "--out", str(run), "--threads", ns.threads, "--no-report", "--quiet"]
                 if masks == "model":
-                    cmd += ["--target", target]
+                    cmd += ["--target", target] + (["--edge-weights", ns.edge_weights] if ns.edge_weights else [])
                 subprocess.run(cmd, check=False, cwd=ROOT)
             summary[name] = score(run / "plants.csv", ns.data / "truth.csv")
     ns.out.mkdir(parents=True, exist_ok=True)

@@ -129,7 +129,8 @@ def test_fuse_flags_views_that_disagree_and_takes_the_larger():
     assert "views_disagree" in pm.flags.split(";")
     assert pm.diameter_mm == 300.0 and (pm.diameter_source, pm.diameter_reason) == ("front", "views_disagree")
     assert pm.diameter_u_mm > 40.0  # the disagreement is in the u
-    pm = fuse_plant(_views(200.0, 1.0, 235.0, 2.0), fuse="front")  # side 17.5 % above: the front is hidden
+    pm = fuse_plant(_views(200.0, 1.0, 235.0, 2.0), fuse="front",  # side 17.5 % above: the front is hidden
+                    disagree_rule="larger")
     assert {"views_disagree", "front_outline_occluded"} <= set(pm.flags.split(";")) and pm.diameter_mm == 235.0
     assert pm.diameter_source == "side"
     # within the floor (a side view reads a little low) or within the combined u: no flag
@@ -138,6 +139,23 @@ def test_fuse_flags_views_that_disagree_and_takes_the_larger():
         assert "views_disagree" not in pm.flags and pm.diameter_mm == 200.0 and pm.diameter_reason == "fuse_front"
     with pytest.raises(ValidationError, match="disagree_k"):
         fuse_plant(_views(200.0, 1.0, 190.0, 1.0), disagree_k=0.0)
+
+
+def test_fuse_disagree_rule_front_keeps_a_visible_front_against_a_larger_side_view():
+    # field scenes: a neighbour merged into the side view's band inflates it
+    for d_side in (235.0, 320.0):
+        pm = fuse_plant(_views(200.0, 1.0, d_side, 2.0), fuse="front", disagree_rule="front")
+        assert pm.diameter_mm == 200.0 and (pm.diameter_source, pm.diameter_reason) == ("front", "views_disagree")
+        assert "views_disagree" in pm.flags.split(";") and "front_outline_occluded" not in pm.flags
+        assert pm.diameter_u_mm > 10.0  # the disagreement stays in the u
+    # a front whose outline is mostly hidden still gives way to the side view
+    pm = fuse_plant(_views(185.0, 3.0, 240.0, 8.0, arc=0.45), fuse="front", disagree_rule="front")
+    assert pm.diameter_mm == 240.0 and pm.diameter_reason == "front_outline_hidden"
+    # views that agree fuse as before; with "mean" a disagreement keeps the front too
+    assert fuse_plant(_views(200.0, 0.3, 185.0, 0.5), fuse="front", disagree_rule="front").diameter_mm == 200.0
+    assert fuse_plant(_views(200.0, 1.0, 300.0, 1.0), fuse="mean", disagree_rule="front").diameter_mm == 200.0
+    with pytest.raises(ValidationError, match="disagree_rule"):
+        fuse_plant(_views(200.0, 1.0, 190.0, 1.0), disagree_rule="smaller")
 
 
 def test_fuse_leans_on_the_side_view_when_the_front_outline_is_mostly_hidden():

@@ -116,7 +116,8 @@ def test_fuse_plant_carries_the_views_uncertainty():
     assert plant.diameter_u_mm == pytest.approx(0.4)  # the views agree within their u
     assert plant.thickness_u_mm == pytest.approx(1.2)
     occluded = ViewMeasurement(plant_id="p", view="front", diameter_mm=150.0, diameter_u_mm=0.4)
-    fallback = fuse_plant([occluded, side], fuse="front")  # side > 1.15 x front: the side's value and u
+    fallback = fuse_plant([occluded, side], fuse="front",  # side > 1.15 x front: the side's value and u
+                          disagree_rule="larger")
     assert fallback.diameter_mm == 196.0 and fallback.diameter_u_mm >= 8.0
 
 

@@ -28,6 +28,7 @@ def _front_arc(views: list[ViewMeasurement]) -> float:
 def fuse_plant(
     views: list[ViewMeasurement], *, fuse: str = "mean", plant_id: str | None = None, occluded_gap: float = 0.15,
     min_front_arc: float = 0.5, disagree_k: float = 3.0, disagree_floor: float = 0.12,
+    disagree_rule: str = "front",
 ) -> PlantMeasurement:
     """Fuse the view measurements of one plant.
 
@@ -46,10 +47,11 @@ def fuse_plant(
       less than half the outline errs more than a side view does (tuning set: 3-8 % against 2.7 %).
     - **views that disagree**: when ``|d_front - d_side| > disagree_k x sqrt(u_front² + u_side²)``
       and more than ``disagree_floor`` of the larger diameter (a side view legitimately reads a
-      few per cent low), the row gets the flag ``views_disagree`` and the larger diameter is
-      used (reason ``views_disagree``): occlusion only ever shrinks a view's outline, and a
-      neighbour merged into the front mask is removed by its depth before this (flag
-      ``mask_depth_split``). A view without a finite u is judged by the floor alone.
+      few per cent low), the row gets the flag ``views_disagree`` and ``disagree_rule`` says
+      which diameter is used (reason ``views_disagree``): by default the front view's, since a
+      front outline that is hidden is caught by its visible arc (the rule above), while a
+      neighbour merged into the side view's band inflates it. A view without a finite u is
+      judged by the floor alone.
 
     Parameters
     ----------
@@ -65,16 +67,24 @@ def fuse_plant(
     plant_id : str or None, keyword-only
         Identity when ``views`` is empty (default: the views' plant_id).
     occluded_gap : float, keyword-only
-        With ``fuse="front"``: when the side view's diameter exceeds the front view's by more than
-        this fraction, the front outline is taken to be mostly hidden (occlusion only ever shrinks
-        a view's outline) and the side diameter is used; the row gets ``front_outline_occluded``
-        (reason ``side_larger``).
+        With ``fuse="front"`` and ``disagree_rule="larger"``: when the side view's diameter exceeds
+        the front view's by more than this fraction, the front outline is taken to be mostly hidden
+        and the side diameter is used; the row gets ``front_outline_occluded`` (reason
+        ``side_larger``). It also sets when a side value taken is flagged ``front_outline_occluded``.
     min_front_arc : float, keyword-only
         Visible front outline arc, in [0, 1], below which the side view's diameter is used (0 = never).
     disagree_k : float, keyword-only
         Disagreement threshold in combined standard uncertainties (> 0).
     disagree_floor : float, keyword-only
         Relative disagreement floor, a fraction of the larger diameter (>= 0).
+    disagree_rule : {"front", "larger"}, keyword-only
+        What two disagreeing views give. ``front`` (the default): the front view's diameter
+        whenever its visible outline arc is at least ``min_front_arc``, the disagreement flagged.
+        ``larger``: the larger diameter, and with ``fuse="front"`` a side diameter more than
+        ``occluded_gap`` above the front's replaces it (occlusion only shrinks an outline); the rule
+        before field scenes, where a neighbour merged into the side view inflates it (field tuning
+        sets, model masks: diameter MAPE 6.91 % with ``larger``, 3.86 % with ``front``; the default
+        tuning sets identical; ``benchmarks/field.md``).
 
     Returns
     -------
@@ -91,6 +101,8 @@ def fuse_plant(
         raise ValidationError(f"fuse_plant: fuse must be 'mean', 'max' or 'front', got {fuse!r}")
     if not 0.0 <= min_front_arc <= 1.0:
         raise ValidationError(f"fuse_plant: min_front_arc must be a fraction in [0, 1], got {min_front_arc}")
+    if disagree_rule not in ("larger", "front"):
+        raise ValidationError(f"fuse_plant: disagree_rule must be 'larger' or 'front', got {disagree_rule!r}")
     if not disagree_k > 0 or not disagree_floor >= 0:
         raise ValidationError(
             f"fuse_plant: disagree_k must be > 0 and disagree_floor >= 0, got {disagree_k} and {disagree_floor}"
@@ -112,12 +124,15 @@ def fuse_plant(
         diameter, source = avail[0], ("front" if math.isfinite(d_front) else "side")
         reason = "only_front" if source == "front" else "only_side"
     else:
-        diameter, source, reason = _two_views(d_front, d_side, fuse, occluded_gap)
+        trust_front = disagree_rule == "front"
+        diameter, source, reason = _two_views(d_front, d_side, fuse, math.inf if trust_front else occluded_gap)
         u_both = math.sqrt(u_front**2 + u_side**2)
         gap = abs(d_front - d_side)
         if gap > disagree_floor * max(d_front, d_side) and not (math.isfinite(u_both) and gap <= disagree_k * u_both):
             extra_flags.append("views_disagree")
-            if d_side > d_front:  # the front outline is taken as hidden
+            if trust_front:
+                diameter, source, reason = d_front, "front", "views_disagree"
+            elif d_side > d_front:  # the front outline is taken as hidden
                 diameter, source = d_side, "side"
                 reason = reason if reason == "side_larger" else "views_disagree"
             else:

@@ -307,9 +307,10 @@ class PlantMeasurement:
         Where ``diameter_mm`` came from: ``front``, ``side``, ``mean`` or ``none``.
     diameter_reason : str
         Why (:func:`sunkit.measure.fuse_plant`): ``fuse_front``, ``fuse_mean``, ``fuse_max`` (the
-        rule), ``only_front``, ``only_side``, ``no_view``, ``side_larger`` (the front outline is
-        taken as hidden), ``front_outline_hidden`` (the front outline's visible arc is too short)
-        or ``views_disagree`` (the larger of two disagreeing views).
+        rule), ``only_front``, ``only_side``, ``no_view``, ``side_larger`` (with
+        ``disagree_rule="larger"``: the front outline is taken as hidden), ``front_outline_hidden``
+        (the front outline's visible arc is too short) or ``views_disagree`` (two views that
+        disagree: the value ``disagree_rule`` takes).
     """
 
     plant_id: str

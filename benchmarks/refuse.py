@@ -1,0 +1,77 @@
+"""Fuse a measurement run's views again under other fusion settings, without measuring again.
+
+Usage::
+
+    .venv/bin/python benchmarks/refuse.py RUN TRUTH_CSV [RUN TRUTH_CSV ...] --disagree-rule larger front
+
+``RUN`` is the output folder of ``sunkit measure`` (its ``views.csv`` and ``provenance.json``).
+Each plant's views (``views.csv``, values as written: 0.01 mm) go through
+:func:`sunkit.measure.fuse_plant` with the run's ``fuse`` rule and each ``disagree_rule`` given;
+the plants are scored against ``TRUTH_CSV`` as ``eval_field.py`` scores them, per run and over all
+runs together (``benchmarks/field.md``, "Two views that disagree on field scenes").
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+def refuse(run: Path, **fusion) -> pd.DataFrame:
+    """The plants of ``run`` fused again with ``fuse_plant(**fusion)`` (the run's ``fuse`` unless given)."""
+    from sunkit.measure import ViewMeasurement, fuse_plant
+
+    prov = json.loads((run / "provenance.json").read_text())
+    fusion.setdefault("fuse", (prov.get("parameters") or {}).get("fuse", "front"))
+    names = {f.name for f in dataclasses.fields(ViewMeasurement)} - {"params", "geometry"}
+    views = pd.read_csv(run / "views.csv", dtype={"plant_id": str, "flags": str, "error": str})
+    plants = []
+    for pid, rows in views.groupby("plant_id", sort=False):
+        vs = [ViewMeasurement.from_dict({k: (None if isinstance(v, float) and np.isnan(v) else v)
+                                         for k, v in r.items() if k in names})
+              for r in rows.to_dict("records") if r["view"] in ("front", "side")]
+        plants.append(fuse_plant(vs, plant_id=str(pid), **fusion).to_dict())
+    return pd.DataFrame(plants)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("pairs", nargs="+", help="RUN TRUTH_CSV pairs")
+    ap.add_argument("--disagree-rule", nargs="+", default=["larger", "front"])
+    args = ap.parse_args(argv)
+    if len(args.pairs) % 2:
+        ap.error("give RUN TRUTH_CSV pairs")
+    from eval_field import score
+
+    runs = [(Path(a), Path(b)) for a, b in zip(args.pairs[::2], args.pairs[1::2], strict=True)]
+    cols = ["diameter_mape", "diameter_r2", "diameter_off_15pct", "diameter_off_15pct_unflagged", "diameter_worst_pct"]
+    print("| run | disagree_rule | " + " | ".join(cols) + " |")
+    print("|---" * (len(cols) + 2) + "|")
+    for rule in args.disagree_rule:
+        pooled_p, pooled_t = [], []
+        for i, (run, truth) in enumerate(runs):
+            plants = refuse(run, disagree_rule=rule)
+            s = score(plants, truth)
+            print(f"| {run} | {rule} | " + " | ".join(str(s[c]) for c in cols) + " |")
+            t = pd.read_csv(truth, dtype={"plant_id": str})
+            pooled_p.append(plants.assign(plant_id=f"{i}:" + plants["plant_id"]))
+            pooled_t.append(t.assign(plant_id=f"{i}:" + t["plant_id"]))
+        if len(runs) > 1:
+            tmp = pd.concat(pooled_t)
+            path = Path("/tmp") / "refuse_pooled_truth.csv"
+            tmp.to_csv(path, index=False)
+            s = score(pd.concat(pooled_p), path)
+            print(f"| all {len(runs)} runs | {rule} | " + " | ".join(str(s[c]) for c in cols) + " |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
