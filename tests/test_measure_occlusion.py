@@ -3,6 +3,8 @@ and a fusion that says why it took a view."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from test_measure_helpers import front_head, occluded_front
@@ -156,6 +158,11 @@ def test_fuse_disagree_rule_front_keeps_a_visible_front_against_a_larger_side_vi
     assert fuse_plant(_views(200.0, 1.0, 300.0, 1.0), fuse="mean", disagree_rule="front").diameter_mm == 200.0
     with pytest.raises(ValidationError, match="disagree_rule"):
         fuse_plant(_views(200.0, 1.0, 190.0, 1.0), disagree_rule="smaller")
+    # front_unless_occluded: the larger side wins only against a front flagged outline_occluded
+    views = _views(200.0, 1.0, 235.0, 2.0)
+    assert fuse_plant(views, fuse="front", disagree_rule="front_unless_occluded").diameter_mm == 200.0
+    views[0] = replace(views[0], flags="outline_occluded")
+    assert fuse_plant(views, fuse="front", disagree_rule="front_unless_occluded").diameter_mm == 235.0
 
 
 def test_fuse_leans_on_the_side_view_when_the_front_outline_is_mostly_hidden():

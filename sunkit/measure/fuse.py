@@ -25,6 +25,10 @@ def _front_arc(views: list[ViewMeasurement]) -> float:
     return float(np.median(arcs)) if arcs else float("nan")
 
 
+DISAGREE_RULES = ("front", "larger", "front_unless_occluded")
+"""What two disagreeing views give (:func:`fuse_plant`'s ``disagree_rule``)."""
+
+
 def fuse_plant(
     views: list[ViewMeasurement], *, fuse: str = "mean", plant_id: str | None = None, occluded_gap: float = 0.15,
     min_front_arc: float = 0.5, disagree_k: float = 3.0, disagree_floor: float = 0.12,
@@ -77,14 +81,15 @@ def fuse_plant(
         Disagreement threshold in combined standard uncertainties (> 0).
     disagree_floor : float, keyword-only
         Relative disagreement floor, a fraction of the larger diameter (>= 0).
-    disagree_rule : {"front", "larger"}, keyword-only
+    disagree_rule : {"front", "larger", "front_unless_occluded"}, keyword-only
         What two disagreeing views give. ``front`` (the default): the front view's diameter
         whenever its visible outline arc is at least ``min_front_arc``, the disagreement flagged.
         ``larger``: the larger diameter, and with ``fuse="front"`` a side diameter more than
         ``occluded_gap`` above the front's replaces it (occlusion only shrinks an outline); the rule
         before field scenes, where a neighbour merged into the side view inflates it (field tuning
         sets, model masks: diameter MAPE 6.91 % with ``larger``, 3.86 % with ``front``; the default
-        tuning sets identical; ``benchmarks/field.md``).
+        tuning sets identical; ``benchmarks/field.md``). ``front_unless_occluded``: ``larger`` when
+        the front view is flagged ``outline_occluded``, else ``front``.
 
     Returns
     -------
@@ -101,8 +106,8 @@ def fuse_plant(
         raise ValidationError(f"fuse_plant: fuse must be 'mean', 'max' or 'front', got {fuse!r}")
     if not 0.0 <= min_front_arc <= 1.0:
         raise ValidationError(f"fuse_plant: min_front_arc must be a fraction in [0, 1], got {min_front_arc}")
-    if disagree_rule not in ("larger", "front"):
-        raise ValidationError(f"fuse_plant: disagree_rule must be 'larger' or 'front', got {disagree_rule!r}")
+    if disagree_rule not in DISAGREE_RULES:
+        raise ValidationError(f"fuse_plant: disagree_rule must be one of {DISAGREE_RULES}, got {disagree_rule!r}")
     if not disagree_k > 0 or not disagree_floor >= 0:
         raise ValidationError(
             f"fuse_plant: disagree_k must be > 0 and disagree_floor >= 0, got {disagree_k} and {disagree_floor}"
@@ -124,7 +129,8 @@ def fuse_plant(
         diameter, source = avail[0], ("front" if math.isfinite(d_front) else "side")
         reason = "only_front" if source == "front" else "only_side"
     else:
-        trust_front = disagree_rule == "front"
+        trust_front = disagree_rule == "front" or (disagree_rule == "front_unless_occluded" and not any(
+            "outline_occluded" in v.flags.split(";") for v in ok if v.view == "front"))
         diameter, source, reason = _two_views(d_front, d_side, fuse, math.inf if trust_front else occluded_gap)
         u_both = math.sqrt(u_front**2 + u_side**2)
         gap = abs(d_front - d_side)
