@@ -30,7 +30,7 @@ def test_fuse_plant_front_uses_side_when_front_outline_hidden():
     short_arc = ViewMeasurement("p1", "front", diameter_mm=120.0, outline_visible_arc=0.3)
     pm = fuse_plant([short_arc, s], fuse="front")  # the default rule: hidden when its visible arc is short
     assert pm.diameter_mm == 196.0 and "front_outline_occluded" in pm.flags
-    pm = fuse_plant([hidden, s], fuse="front")  # a fully visible front outline keeps its value, flagged
+    pm = fuse_plant([hidden, s], fuse="front", disagree_rule="front")  # a visible front keeps its value, flagged
     assert pm.diameter_mm == 120.0 and "views_disagree" in pm.flags
 
 

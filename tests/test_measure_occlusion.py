@@ -165,6 +165,19 @@ def test_fuse_disagree_rule_front_keeps_a_visible_front_against_a_larger_side_vi
     assert fuse_plant(views, fuse="front", disagree_rule="front_unless_occluded").diameter_mm == 235.0
 
 
+def test_fuse_default_keeps_a_round_front_and_gives_way_to_a_larger_side_when_the_front_is_elongated():
+    round_front = _views(200.0, 1.0, 260.0, 2.0)
+    round_front[0] = replace(round_front[0], ellipse_major_mm=201.0, ellipse_minor_mm=193.0)
+    pm = fuse_plant(round_front, fuse="front")  # a whole disc: the side view took a neighbour
+    assert pm.diameter_mm == 200.0 and pm.diameter_reason == "views_disagree"
+    partial = [replace(round_front[0], ellipse_minor_mm=110.0), round_front[1]]  # ratio 0.55: part of an outline
+    pm = fuse_plant(partial, fuse="front")
+    assert pm.diameter_mm == 260.0 and pm.diameter_source == "side" and "front_outline_occluded" in pm.flags
+    assert fuse_plant(partial, fuse="front", min_front_axis_ratio=0.5).diameter_mm == 200.0
+    with pytest.raises(ValidationError, match="min_front_axis_ratio"):
+        fuse_plant(partial, min_front_axis_ratio=0.0)
+
+
 def test_fuse_leans_on_the_side_view_when_the_front_outline_is_mostly_hidden():
     pm = fuse_plant(_views(185.0, 3.0, 192.0, 8.0, arc=0.45), fuse="front")
     assert pm.diameter_mm == 192.0 and (pm.diameter_source, pm.diameter_reason) == ("side", "front_outline_hidden")

@@ -25,14 +25,14 @@ def _front_arc(views: list[ViewMeasurement]) -> float:
     return float(np.median(arcs)) if arcs else float("nan")
 
 
-DISAGREE_RULES = ("front", "larger", "front_unless_occluded")
+DISAGREE_RULES = ("front", "larger", "front_unless_occluded", "front_unless_elongated")
 """What two disagreeing views give (:func:`fuse_plant`'s ``disagree_rule``)."""
 
 
 def fuse_plant(
     views: list[ViewMeasurement], *, fuse: str = "mean", plant_id: str | None = None, occluded_gap: float = 0.15,
     min_front_arc: float = 0.5, disagree_k: float = 3.0, disagree_floor: float = 0.12,
-    disagree_rule: str = "front",
+    disagree_rule: str = "front_unless_elongated", min_front_axis_ratio: float = 0.8,
 ) -> PlantMeasurement:
     """Fuse the view measurements of one plant.
 
@@ -53,9 +53,9 @@ def fuse_plant(
       and more than ``disagree_floor`` of the larger diameter (a side view legitimately reads a
       few per cent low), the row gets the flag ``views_disagree`` and ``disagree_rule`` says
       which diameter is used (reason ``views_disagree``): by default the front view's, since a
-      front outline that is hidden is caught by its visible arc (the rule above), while a
-      neighbour merged into the side view's band inflates it. A view without a finite u is
-      judged by the floor alone.
+      neighbour merged into the side view's band inflates it, unless the front's fitted ellipse
+      is elongated (a partly hidden outline that the visible-arc rule missed): then the larger.
+      A view without a finite u is judged by the floor alone.
 
     Parameters
     ----------
@@ -81,15 +81,22 @@ def fuse_plant(
         Disagreement threshold in combined standard uncertainties (> 0).
     disagree_floor : float, keyword-only
         Relative disagreement floor, a fraction of the larger diameter (>= 0).
-    disagree_rule : {"front", "larger", "front_unless_occluded"}, keyword-only
-        What two disagreeing views give. ``front`` (the default): the front view's diameter
-        whenever its visible outline arc is at least ``min_front_arc``, the disagreement flagged.
+    disagree_rule : {"front_unless_elongated", "front", "larger", "front_unless_occluded"}, keyword-only
+        What two disagreeing views give. ``front``: the front view's diameter whenever its visible
+        outline arc is at least ``min_front_arc``, the disagreement flagged.
         ``larger``: the larger diameter, and with ``fuse="front"`` a side diameter more than
         ``occluded_gap`` above the front's replaces it (occlusion only shrinks an outline); the rule
         before field scenes, where a neighbour merged into the side view inflates it (field tuning
         sets, model masks: diameter MAPE 6.91 % with ``larger``, 3.86 % with ``front``; the default
         tuning sets identical; ``benchmarks/field.md``). ``front_unless_occluded``: ``larger`` when
-        the front view is flagged ``outline_occluded``, else ``front``.
+        the front view is flagged ``outline_occluded``, else ``front``. ``front_unless_elongated``:
+        ``larger`` when the front view's fitted ellipse has an axis ratio (minor / major) below
+        ``min_front_axis_ratio`` (an ellipse through part of an outline), else ``front``; the
+        default, chosen on the tuning sets (default scenes, 533 plants with label masks: diameter
+        MAPE 0.207 % as ``larger``, against 0.265 % for ``front``; field scenes 3.86 % as
+        ``front``, against 6.91 % for ``larger``).
+    min_front_axis_ratio : float, keyword-only
+        See ``disagree_rule``, in (0, 1].
 
     Returns
     -------
@@ -106,6 +113,8 @@ def fuse_plant(
         raise ValidationError(f"fuse_plant: fuse must be 'mean', 'max' or 'front', got {fuse!r}")
     if not 0.0 <= min_front_arc <= 1.0:
         raise ValidationError(f"fuse_plant: min_front_arc must be a fraction in [0, 1], got {min_front_arc}")
+    if not 0.0 < min_front_axis_ratio <= 1.0:
+        raise ValidationError(f"fuse_plant: min_front_axis_ratio must be in (0, 1], got {min_front_axis_ratio}")
     if disagree_rule not in DISAGREE_RULES:
         raise ValidationError(f"fuse_plant: disagree_rule must be one of {DISAGREE_RULES}, got {disagree_rule!r}")
     if not disagree_k > 0 or not disagree_floor >= 0:
@@ -129,8 +138,7 @@ def fuse_plant(
         diameter, source = avail[0], ("front" if math.isfinite(d_front) else "side")
         reason = "only_front" if source == "front" else "only_side"
     else:
-        trust_front = disagree_rule == "front" or (disagree_rule == "front_unless_occluded" and not any(
-            "outline_occluded" in v.flags.split(";") for v in ok if v.view == "front"))
+        trust_front = _trust_front(ok, disagree_rule, min_front_axis_ratio)
         diameter, source, reason = _two_views(d_front, d_side, fuse, math.inf if trust_front else occluded_gap)
         u_both = math.sqrt(u_front**2 + u_side**2)
         gap = abs(d_front - d_side)
@@ -169,6 +177,18 @@ def fuse_plant(
         diameter_source=source,
         diameter_reason=reason,
     )
+
+
+def _trust_front(ok: list[ViewMeasurement], rule: str, min_axis_ratio: float) -> bool:
+    """Whether ``rule`` keeps the front view's diameter against a disagreeing side view."""
+    fronts = [v for v in ok if v.view == "front"]
+    if rule == "front_unless_occluded":
+        return not any("outline_occluded" in v.flags.split(";") for v in fronts)
+    if rule == "front_unless_elongated":
+        ratios = [v.ellipse_minor_mm / v.ellipse_major_mm for v in fronts
+                  if math.isfinite(v.ellipse_minor_mm) and math.isfinite(v.ellipse_major_mm) and v.ellipse_major_mm > 0]
+        return not any(r < min_axis_ratio for r in ratios)
+    return rule == "front"
 
 
 def _two_views(d_front: float, d_side: float, fuse: str, occluded_gap: float) -> tuple[float, str, str]:
