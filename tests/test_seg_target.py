@@ -31,8 +31,10 @@ def test_the_central_head_is_the_target_not_the_highest_scoring_neighbour():
     # the neighbour off to the left scores higher; the target sits on the optical axis
     res, depth = _scene([(10, 90, 70, 150, 900.0, 0.95), (130, 90, 190, 150, 900.0, 0.8)])
     choice = choose_head(res, depth, FX, FY, CX, CY)
-    assert choice.n_heads == 2 and choice.n_plausible == 2
+    assert choice.n_heads == 2 and choice.n_plausible == 1  # the neighbour is 21.8 deg off the axis
     assert res.boxes[choice.index].tolist() == [130, 90, 190, 150]
+    wide = choose_head(res, depth, FX, FY, CX, CY, TargetRule(max_off_axis_deg=30.0))
+    assert wide.n_plausible == 2 and wide.index == choice.index
     assert not choice.ambiguous and choice.margin_deg > 10
     assert choice.depth_mm == pytest.approx(900.0)
     # the zoom window follows the chosen head
@@ -87,7 +89,20 @@ def test_the_edge_nearest_the_target_in_3d_is_its_edge_not_the_best_scoring_neig
     assert choice1.n_heads == 1 and info1["edge_rejected"] == 0 and masks1[1].sum() == 60 * 8
 
 
+def test_a_capture_whose_only_heads_are_far_off_axis_fails_rather_than_measuring_a_neighbour():
+    # the model missed the plant at the centre; the one head it saw is 21.8 deg off the optical axis
+    res, depth = _scene([(10, 90, 70, 150, 900.0, 0.95)])
+    with pytest.raises(MeasurementError, match="target head not in view.*nearest 21.8 deg"):
+        choose_head(res, depth, FX, FY, CX, CY)
+    assert choose_head(res, depth, FX, FY, CX, CY, TargetRule(max_off_axis_deg=25.0)).index == 0
+    # a head of implausible size that far off is no reason to fail: no head at all
+    big, depth = _scene([(0, 0, 60, 240, 2500.0, 0.9)])
+    assert choose_head(big, depth, FX, FY, CX, CY).index is None
+
+
 def test_rule_checks_its_settings():
+    with pytest.raises(ValidationError, match="max_off_axis_deg"):
+        TargetRule(max_off_axis_deg=0.0)
     with pytest.raises(ValidationError, match="min_width_mm"):
         TargetRule(min_width_mm=600.0)
     with pytest.raises(ValidationError, match="indistinct_deg"):

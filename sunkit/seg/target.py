@@ -12,8 +12,11 @@ is of, from the first (whole-image) pass, with the depth image:
    median valid depth of its mask (mm), the 3-D width of its box at that depth (``box long side px
    x depth / fx``, mm) and the angle between the optical axis and the ray through its box centre
    (degrees).
-2. **Plausible size**: candidates whose 3-D width lies outside ``[min_width_mm, max_width_mm]`` (a
-   leaf blob, a wall of heads merged into one box) are not heads of a plant.
+2. **Plausible size and place**: candidates whose 3-D width lies outside ``[min_width_mm,
+   max_width_mm]`` (a leaf blob, a wall of heads merged into one box) are not heads of a plant, and
+   a head more than ``max_off_axis_deg`` off the optical axis is not the plant the capture is
+   aimed at; when the only heads of plausible size are that far off, the target is not in view
+   (the model missed it) and the capture fails rather than measuring a neighbour.
 3. **The target**: the plausible candidate with the lowest cost ``off_axis_deg + depth_weight_deg_per_m
    x depth_m``: the head the camera is aimed at, the nearer of two about as central. A capture is
    taken of its plant, centred on it (the data contract); a neighbour is off-axis or behind it.
@@ -65,6 +68,10 @@ class TargetRule:
     same_head_mm : float
         Two overlapping disc-surface detections whose median depths differ by less than this (mm)
         are one head.
+    max_off_axis_deg : float
+        A head whose box centre lies further than this off the optical axis (degrees) is not the
+        plant measured (a capture is aimed at its plant); when every head of plausible size is
+        further off, the target is not in view and the capture fails.
     """
 
     conf: float = 0.25
@@ -74,6 +81,7 @@ class TargetRule:
     ambiguous_deg: float = 4.0
     indistinct_deg: float = 1.0
     same_head_mm: float = 80.0
+    max_off_axis_deg: float = 20.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.conf <= 1.0:
@@ -87,6 +95,8 @@ class TargetRule:
                 f"{self.ambiguous_deg!r}")
         if self.depth_weight_deg_per_m < 0 or self.same_head_mm <= 0:
             raise ValidationError("TargetRule: depth_weight_deg_per_m must be >= 0 and same_head_mm > 0")
+        if not 0.0 < self.max_off_axis_deg <= 90.0:
+            raise ValidationError(f"TargetRule.max_off_axis_deg: expected a value in (0, 90], got {self.max_off_axis_deg!r}")
 
 
 @dataclass(frozen=True)
@@ -100,7 +110,7 @@ class HeadChoice:
     n_heads : int
         Candidate heads seen (:func:`distinct_heads`).
     n_plausible : int
-        Those of a plausible 3-D size.
+        Those of a plausible 3-D size within ``max_off_axis_deg`` of the optical axis.
     ambiguous : bool
         The runner-up's cost is within ``rule.ambiguous_deg`` of the target's.
     margin_deg : float
@@ -241,7 +251,8 @@ def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx
     ------
     MeasurementError
         Several plausible heads whose costs are within ``rule.indistinct_deg``: the target cannot be
-        told apart.
+        told apart; or heads of plausible size, none within ``rule.max_off_axis_deg`` of the optical
+        axis: the target is not in view.
     """
     rule = TargetRule() if rule is None else rule
     heads = _heads_with_depth(first, depth_mm, (fx, fy, cx, cy), rule)
@@ -255,7 +266,13 @@ def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx
         cost = off + rule.depth_weight_deg_per_m * z / 1000.0 if ok else float("nan")
         costs[i] = {"off_axis_deg": off, "depth_mm": z, "width_mm": width, "cost": cost,
                     "centre_mm": _centre_mm(first.boxes[i], z, (fx, fy, cx, cy))}
-    plausible = sorted((c["cost"], i) for i, c in costs.items() if math.isfinite(c["cost"]))
+    sized = [i for i, c in costs.items() if math.isfinite(c["cost"])]
+    plausible = sorted((costs[i]["cost"], i) for i in sized if costs[i]["off_axis_deg"] <= rule.max_off_axis_deg)
+    if sized and not plausible:
+        nearest = min(costs[i]["off_axis_deg"] for i in sized)
+        raise MeasurementError(
+            f"target head not in view: {len(sized)} head(s) of plausible size, the nearest {nearest:.1f} deg off the "
+            f"optical axis (a capture is aimed at its plant: at most {rule.max_off_axis_deg:g} deg)")
     if not plausible:
         return HeadChoice(None, len(heads), 0, False, float("inf"), costs=costs, intrinsics=(fx, fy, cx, cy))
     best_cost, best = plausible[0]
