@@ -3,7 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/eval_field.py DATA --out DIR [--masks model labels] [--targets top central]
-        [--threads 1] [--edge-weights PT]
+        [--threads 1] [--edge-weights PT] [--weights PT]
 
 For each mask source and (with model masks) each ``PredictConfig.target``, runs ``sunkit measure
 DATA/samples.csv --masks M [--target T] --out DIR/M_T`` and scores ``plants.csv`` against
@@ -58,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--targets", nargs="+", default=["top", "central"], choices=["top", "central"])
     p.add_argument("--threads", default="1")
     p.add_argument("--edge-weights", default=None, help="single-task edge model (default: the shipped one)")
+    p.add_argument("--weights", default=None, help="main model (default: the shipped one)")
     ns = p.parse_args(argv)
     summary = {}
     for masks in ns.masks:
@@ -69,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
                        "--out", str(run), "--threads", ns.threads, "--no-report", "--quiet"]
                 if masks == "model":
                     cmd += ["--target", target] + (["--edge-weights", ns.edge_weights] if ns.edge_weights else [])
+                    cmd += ["--weights", ns.weights] if ns.weights else []
                 subprocess.run(cmd, check=False, cwd=ROOT)
             summary[name] = score(run / "plants.csv", ns.data / "truth.csv")
     ns.out.mkdir(parents=True, exist_ok=True)
