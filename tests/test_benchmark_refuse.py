@@ -1,0 +1,42 @@
+"""benchmarks/refuse.py and crop_mix.py, the decision tools of the fusion and training-mix studies."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from sunkit.batch import run_measure
+from sunkit.synth import generate_dataset
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+
+def test_refuse_reproduces_the_runs_own_plants_and_follows_the_rule_asked_for(tmp_path):
+    from refuse import refuse
+
+    data = generate_dataset(tmp_path / "d", n_plants=2, seed=5, image_scale=0.5, progress=False).parent
+    run_measure(data / "samples.csv", tmp_path / "m", masks="labels", progress=False)
+    plants = pd.read_csv(tmp_path / "m" / "plants.csv", dtype={"plant_id": str}).set_index("plant_id")
+    again = refuse(tmp_path / "m").set_index("plant_id")
+    assert list(again.index) == list(plants.index)
+    assert np.allclose(again["diameter_mm"], plants["diameter_mm"], atol=0.01)
+    assert np.allclose(again["thickness_mm"], plants["thickness_mm"], atol=0.01, equal_nan=True)
+    # views that agree: every disagreement rule gives the same plants
+    for rule in ("larger", "front", "front_unless_elongated"):
+        assert np.allclose(refuse(tmp_path / "m", disagree_rule=rule)["diameter_mm"], plants["diameter_mm"], atol=0.01)
+
+
+def test_crop_mix_takes_the_first_rows_of_each_set_with_paths_relative_to_the_mix(tmp_path):
+    data = generate_dataset(tmp_path / "a", n_plants=2, seed=6, image_scale=0.25, progress=False).parent
+    out = tmp_path / "mix"
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "crop_mix.py"), str(out), f"{data}:3", f"{data}:1"],
+                   check=True, capture_output=True, timeout=120)
+    mix = pd.read_csv(out / "samples.csv", dtype={"plant_id": str})
+    assert len(mix) == 4 and mix["plant_id"].str.startswith(data.name + "_").all()
+    assert all((out / p).resolve().is_file() for p in mix["color"])
+    bad = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "crop_mix.py"), str(out), f"{data}:99"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode != 0 and "fewer than 99" in bad.stderr
