@@ -454,7 +454,6 @@ def finish_task(task: MeasureTask, prepared: PreparedCapture) -> dict[str, Any]:
     }
 
 
-
 def read_view_geometry(path: str | os.PathLike[str]) -> ViewMeasurement:
     """Read one capture's geometry file (``OUT/geometry/<row>.json``) back into its measurement.
 
