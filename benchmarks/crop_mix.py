@@ -8,7 +8,7 @@ Each ``DIR`` is a folder with a ``samples.csv`` (``sunkit synth-crops``, ``sunki
 dataset card); its first ``N`` rows are taken (their ``split`` kept), their file paths rewritten
 relative to ``OUT_DIR``, and all rows written to ``OUT_DIR/samples.csv`` in the order given (plant
 ids prefixed by the folder name, so that they stay distinct). Nothing is copied. Used for
-``benchmarks/recipes/edge.field_mix.train.yaml`` and ``mbla-yolo.6-field-mix.train.yaml``.
+``benchmarks/recipes/edge.field_mix.train.yaml`` and ``mbla-yolo.field-mix.train.yaml``.
 """
 
 from __future__ import annotations
