@@ -17,6 +17,7 @@ import argparse
 import dataclasses
 import json
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -65,10 +66,10 @@ def main(argv: list[str] | None = None) -> int:
             pooled_p.append(plants.assign(plant_id=f"{i}:" + plants["plant_id"]))
             pooled_t.append(t.assign(plant_id=f"{i}:" + t["plant_id"]))
         if len(runs) > 1:
-            tmp = pd.concat(pooled_t)
-            path = Path("/tmp") / "refuse_pooled_truth.csv"
-            tmp.to_csv(path, index=False)
-            s = score(pd.concat(pooled_p), path)
+            with tempfile.TemporaryDirectory() as tmp:
+                path = Path(tmp) / "truth.csv"
+                pd.concat(pooled_t).to_csv(path, index=False)
+                s = score(pd.concat(pooled_p), path)
             print(f"| all {len(runs)} runs | {rule} | " + " | ".join(str(s[c]) for c in cols) + " |")
     return 0
 
