@@ -157,9 +157,6 @@ class MeasureConfig:
         Depth step between neighbouring pixels that separates two surfaces, mm.
     depth_split_min_share : float
         Smallest share of a mask that the depth split removes.
-    side_depth_split : bool
-        Also split the side view's disc-edge mask by depth (the settings above; flag
-        ``band_depth_split``): a neighbour's rim at another depth leaves the band's fit.
     band_radius_refit_ratio : float
         With the disc-normal axis, a band whose fitted diameter exceeds this multiple of its
         silhouette width (a short band fitted too flat) is refitted with the silhouette radius; the
@@ -226,7 +223,6 @@ class MeasureConfig:
     depth_split_margin_mm: float = 30.0
     depth_split_jump_mm: float = 15.0
     depth_split_min_share: float = 0.03
-    side_depth_split: bool = False
     band_radius_consistency: tuple[float, float] = (0.6, 1.6)
     band_radius_refit_ratio: float = 1.2
     u_edge_disc_px: float = 0.1

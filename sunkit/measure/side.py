@@ -27,7 +27,6 @@ from sunkit.cloud.project import back_project, pixel_rays
 from sunkit.errors import MeasurementError
 from sunkit.measure.config import MeasureConfig
 from sunkit.measure.diameter import hull_diameter, plane_coordinates
-from sunkit.measure.occlusion import depth_split
 from sunkit.measure.results import ThicknessResult
 from sunkit.measure.side_geometry import band_outline_rays, side_geometry
 from sunkit.measure.thickness import (
@@ -153,15 +152,6 @@ def _band_points(run: ViewWindow) -> tuple[np.ndarray, np.ndarray]:
         run.flag("no_edge_visible")
         raise MeasurementError("no disc_edge pixels in the side view: the rim band is not visible")
     run.check_region(EDGE)
-    cfg = run.cfg
-    if cfg.side_depth_split and cfg.depth_split_margin_mm > 0:
-        split = depth_split(run.depth, E, run.intr, margin_mm=cfg.depth_split_margin_mm,
-                            jump_mm=cfg.depth_split_jump_mm, min_share=cfg.depth_split_min_share,
-                            robust_iters=cfg.robust_iters)
-        if split is not None:  # a neighbour's rim at another depth: the band is measured without it
-            E = split.mask
-            run.replace_mask(EDGE, E)
-            run.flag("band_depth_split")
     pts, inl = run.interior_points(E, "disc_edge")
     run.n_points = len(pts)
     return pts, inl
