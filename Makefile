@@ -69,11 +69,14 @@ weights: $(STAMP)
 	$(PY) -c "from sunkit.seg.weights import export_weights; export_weights('runs/train_zoom6/last.pt', 'sunkit/weights/mbla-yolo.pt')"
 
 # the shipped disc-edge model from scratch: 5,000 side-view crops (about 21 min on one core), then
-# 1,000 optimiser steps from the shipped weights' edge row (68 min on one CPU thread), exported
+# 1,000 optimiser steps from the shipped weights' edge row (68 min on one CPU thread), exported; then
+# 2,500 more steps from that export (the compute run, 106 min), exported; the shipped file is the
+# parameter average of the two exports (benchmarks/segmentation.md, "averaged weights"): about 3 h 15 min
 weights-edge: $(STAMP)
 	$(VENV)/bin/sunkit synth-crops data/edge_crops/ship_5000 --crops 5000 --seed 5000 --thick-keep 0.6 -q
-	$(VENV)/bin/sunkit train --config benchmarks/recipes/edge.learning_curve.train.yaml --data data/edge_crops/ship_5000/samples.csv --out runs/edge
-	$(PY) -c "from sunkit.seg.weights import export_weights; export_weights('runs/edge/last.pt', 'sunkit/weights/mbla-yolo-edge.pt')"
+	$(VENV)/bin/sunkit train --config benchmarks/recipes/edge.learning_curve.train.yaml --data data/edge_crops/ship_5000/samples.csv --out runs/edge --export runs/edge/mbla-yolo-edge-1000-steps.pt
+	$(VENV)/bin/sunkit train --config benchmarks/recipes/edge.compute.train.yaml --data data/edge_crops/ship_5000/samples.csv --out runs/edge_compute --export runs/edge_compute/edge.pt
+	$(PY) -c "from sunkit.seg.weights import save_average; save_average(['runs/edge/mbla-yolo-edge-1000-steps.pt', 'runs/edge_compute/edge.pt'], 'sunkit/weights/mbla-yolo-edge.pt')"
 
 # the disc-edge model's training stream: 20,000 side-view zoom crops of seed 5000, thin rims
 # over-represented (resumable; about 4 crops/s per core, 1.4 h on one core, 4.6 GB; git-ignored)

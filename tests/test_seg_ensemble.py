@@ -115,3 +115,27 @@ def test_save_ensemble_refuses_mismatched_or_nested_members_and_oversized_files(
     with pytest.raises(ModelError, match="over the 0.5 MiB limit"):
         save_ensemble([fa, fa], tmp_path / "big.pt", max_mb=0.5)
     assert not (tmp_path / "big.pt").exists()
+
+
+def test_save_average_is_the_parameter_mean_of_its_members_as_one_model(tmp_path):
+    from sunkit.seg.weights import load_weights, save_average, save_ensemble
+
+    a, b = _models(2, seed=9)
+    fa, fb = _weights_file(tmp_path / "a.pt", a), _weights_file(tmp_path / "b.pt", b, epochs=7)
+    out = save_average([fa, fb], tmp_path / "soup.pt")
+    model, meta = load_weights(out)
+    assert not isinstance(model, EnsembleSeg)
+    assert [m["epochs"] for m in meta["averaged_members"]] == [3, 7] and meta["epochs"] == 3
+    sa, sb = load_weights(fa)[0].state_dict(), load_weights(fb)[0].state_dict()
+    for name, got in model.state_dict().items():
+        if got.is_floating_point():  # float16 storage of the float32 mean of the float16 members
+            want = ((sa[name].float() + sb[name].float()) / 2).half().float()
+            torch.testing.assert_close(got.float(), want)
+        else:
+            assert torch.equal(got, sa[name])
+    with pytest.raises(ModelError, match="at least two"):
+        save_average([fa], tmp_path / "s.pt")
+    with pytest.raises(ModelError, match="does not match the first member"):
+        save_average([fa, _weights_file(tmp_path / "c.pt", b, imgsz=96)], tmp_path / "s.pt")
+    with pytest.raises(ModelError, match="already an ensemble"):
+        save_average([save_ensemble([fa, fb], tmp_path / "e.pt"), fa], tmp_path / "s.pt")

@@ -3,11 +3,13 @@
 # crops. This recipe continues the shipped 5k-crop edge model (1,000 steps) for 2,500 more steps
 # (100 x 25 batches of 8) on the same 5,000 crops, with a fresh linear decay from lr0 7e-4 and
 # another seed, so that each "epoch" draws a new random 200-crop subset: 3,500 steps in all.
+# Step 2 of `make weights-edge`: the shipped edge model is the parameter average of the 1,000-step
+# model (step 1's export, which the run started from: then the shipped file) and this run's export.
 data: data/edge_crops/lc_5000/samples.csv
 variant: mbla-yolo
 model_scale: n
 classes: [1]            # the disc edge only
-init_weights: sunkit/weights/mbla-yolo-edge.pt
+init_weights: runs/edge/mbla-yolo-edge-1000-steps.pt
 imgsz: 320
 batch: 8
 nbs: 8

@@ -21,9 +21,11 @@ key                  meaning
                      (:class:`sunkit.seg.ensemble.EnsembleSeg`; ``model_state`` is member 0)
 ``ensemble_members`` with it: per member, where it came from (``source``), ``epochs``,
                      ``wall_time_s``, ``train_config``, ``metrics`` and ``git_revision``
+                     (``averaged_members``: the same for a parameter average, :func:`save_average`)
 ===================  =====================================================================
 
-:func:`save_ensemble` writes an ensemble file from weights files or checkpoints of one variant;
+:func:`save_ensemble` writes an ensemble file from weights files or checkpoints of one variant
+(:func:`save_average` their parameter average, one model);
 :func:`load_weights` returns an :class:`~sunkit.seg.ensemble.EnsembleSeg` for it, which the predictor
 uses like one model. :func:`export_weights` turns a training checkpoint into a weights file.
 
@@ -51,6 +53,7 @@ __all__ = [
     "load_weights",
     "read_weights_meta",
     "resolve_weights",
+    "save_average",
     "save_ensemble",
     "save_weights",
 ]
@@ -167,8 +170,20 @@ def save_ensemble(sources: list[str | Path], path: str | Path, *, max_mb: float 
         Fewer than two sources, a source that is itself an ensemble, members that differ in
         architecture, classes or image size, or a file over ``max_mb``.
     """
+    payloads, meta = _members(sources, path, "ensemble_members")
+    out = save_weights(payloads[0]["model_state"], path, meta=meta, members=[pl["model_state"] for pl in payloads[1:]])
+    size_mb = out.stat().st_size / 2**20
+    if size_mb > max_mb:
+        out.unlink()
+        raise ModelError(f"{out}: the ensemble is {size_mb:.1f} MiB, over the {max_mb} MiB limit")
+    return out
+
+
+def _members(sources: list[str | Path], path: str | Path, key: str) -> tuple[list[dict], dict]:
+    """The payloads of two or more compatible weights files and the metadata of a file made of them
+    (the first's, with ``key``: where each member came from)."""
     if len(sources) < 2:
-        raise ModelError(f"{path}: an ensemble needs at least two weights files, got {len(sources)}")
+        raise ModelError(f"{path}: needs at least two weights files, got {len(sources)}")
     payloads = [_read(Path(s)) for s in sources]
     keys = ("variant", "scale", "num_classes", "classes", "imgsz")
     ref = {k: payloads[0].get(k) for k in keys}
@@ -179,16 +194,49 @@ def save_ensemble(sources: list[str | Path], path: str | Path, *, max_mb: float 
         if got != ref:
             raise ModelError(f"{src}: {got} does not match the first member {ref}")
     meta = {k: v for k, v in payloads[0].items() if k not in _TENSORS and k != "format"}
-    meta["ensemble_members"] = [
+    meta[key] = [
         {"source": str(src), **{k: pl.get(k) for k in ("epochs", "wall_time_s", "train_config", "metrics", "git_revision")}}
         for src, pl in zip(sources, payloads, strict=True)
     ]
-    out = save_weights(payloads[0]["model_state"], path, meta=meta, members=[pl["model_state"] for pl in payloads[1:]])
-    size_mb = out.stat().st_size / 2**20
-    if size_mb > max_mb:
-        out.unlink()
-        raise ModelError(f"{out}: the ensemble is {size_mb:.1f} MiB, over the {max_mb} MiB limit")
-    return out
+    return payloads, meta
+
+
+def save_average(sources: list[str | Path], path: str | Path) -> Path:
+    """Write the parameter average of trained models of one architecture as one weights file.
+
+    The models should be fine-tunes from one start (a "model soup"): the element-wise mean of their
+    floating-point tensors (the EMA weights and the batch-norm statistics) is one model again, at
+    the cost of one at inference, unlike :func:`save_ensemble`.
+
+    Parameters
+    ----------
+    sources : list of path
+        Two or more weights files or training checkpoints of one variant, scale, class list and
+        image size; the first gives the file's metadata, ``averaged_members`` records all.
+    path : path
+        Output file.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ModelError
+        Fewer than two sources, an ensemble among them, members that differ in architecture,
+        classes or image size, or state dicts with other keys or shapes.
+    """
+    payloads, meta = _members(sources, path, "averaged_members")
+    states = [pl["model_state"] for pl in payloads]
+    avg = {}
+    for name, ref in states[0].items():
+        vals = [st.get(name) for st in states]
+        if any(v is None or tuple(v.shape) != tuple(ref.shape) for v in vals):
+            raise ModelError(f"{path}: the members' tensor {name!r} differs in presence or shape")
+        avg[name] = sum(v.float() for v in vals) / len(vals) if ref.is_floating_point() else ref
+    if any(set(st) != set(states[0]) for st in states):
+        raise ModelError(f"{path}: the members' state dicts have different keys")
+    return save_weights(avg, path, meta=meta)
 
 
 def load_weights(path: str | Path | None = None, *, device="cpu"):
