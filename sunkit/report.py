@@ -87,7 +87,8 @@ FLAG_TEXT = {
     "outline_mostly_hidden": "too little of the disc outline is visible to fit it: the front view failed",
     "outline_circle_fit": "little of the outline is visible: a circle through the visible arc gave the diameter",
     "mask_depth_split": "part of the mask lay at another depth (a touching neighbour's head) and was removed",
-    "views_disagree": "the front and side diameters disagree far beyond their uncertainty: the larger is used",
+    "views_disagree": ("the front and side diameters disagree far beyond their uncertainty: the front view's is "
+                       "used unless its outline is partly hidden (an elongated ellipse), then the larger"),
     "target_ambiguous": "the image showed several heads and two were about as likely to be the plant measured",
 }
 """What each quality flag of ``views.csv`` / ``plants.csv`` means, in words (the report's glossary)."""

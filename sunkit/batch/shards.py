@@ -415,10 +415,10 @@ def gather_records(
             else:
                 record = dict(payload["record"])
                 if payload.get("geometry") is not None:
-                    extra = {k: payload[k] for k in ("mask_outlines",) if payload.get(k) is not None}
-                    written.add(_write_geometry(out, int(rows[i]), {"row": int(rows[i]), "fingerprint": fp,
-                                                                    "record": record, "geometry": payload["geometry"],
-                                                                    **extra}))
+                    content = {"row": int(rows[i]), "fingerprint": fp, "record": record, "geometry": payload["geometry"]}
+                    if payload.get("mask_outlines") is not None:  # a model-mask run: what the model segmented
+                        content["mask_outlines"] = payload["mask_outlines"]
+                    written.add(_write_geometry(out, int(rows[i]), content))
         full.append(record)
     _drop_stale_geometry(out, written)
     return full

@@ -231,7 +231,8 @@ def _heads_with_depth(first: SegResult, depth_mm: np.ndarray, intrinsics: tuple[
 
 def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx: float, cy: float,
                 rule: TargetRule | None = None) -> HeadChoice:
-    """Pick the target head among a first pass's disc-surface detections.
+    """Pick the target head among a first pass's heads (:func:`distinct_heads`: disc-surface and
+    disc-edge detections, one per head).
 
     Parameters
     ----------
