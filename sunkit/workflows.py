@@ -190,7 +190,9 @@ def read_capture_masks(
         raise ValidationError(f"masks must be one of {', '.join(MASK_SOURCES)}, got {masks!r}")
     capture = read_capture(row["color"], row["depth"], row["intrinsics"], view=row["view"])
     if masks == "model":
-        return capture, _predictor(None if weights is None else str(weights)).predict(capture.color).masks
+        predictor = _predictor(None if weights is None else str(weights))
+        extra = {"depth_mm": capture.depth_mm()} if predictor.needs_depth else {}
+        return capture, predictor.predict(capture.color, **extra).masks
     if not row.get("labels"):
         raise ValidationError(f"row {row.get('row', '?')} (plant {row['plant_id']}, {row['view']} view) has no "
                               "label file; masks='labels' needs one per capture, masks='model' does not")

@@ -172,7 +172,8 @@ def _model_masks(predictor: Any, capture: Capture, view: str) -> tuple[np.ndarra
     ``PredictConfig.target="central"`` the masks are the target head's (:mod:`sunkit.seg.target`)."""
     cfg = getattr(predictor, "config", None)  # a stand-in predictor may have none
     if cfg is None or not cfg.zoom:
-        return np.asarray(predictor.predict(capture.color, view=view).masks), None
+        extra = {"depth_mm": capture.depth_mm()} if getattr(predictor, "needs_depth", False) else {}
+        return np.asarray(predictor.predict(capture.color, view=view, **extra).masks), None
     from sunkit.seg.target import TargetRule, choose_head, distinct_heads, select_target_instances
 
     rule = TargetRule(conf=cfg.conf)
@@ -188,7 +189,8 @@ def _model_masks(predictor: Any, capture: Capture, view: str) -> tuple[np.ndarra
         seen.append(choose_head(first, depth_mm, *pinhole, rule))
         return seen[-1].index
 
-    result = predictor.predict(capture.color, view=view, choose=choose)
+    extra = {"depth_mm": depth_mm} if getattr(predictor, "needs_depth", False) else {}
+    result = predictor.predict(capture.color, view=view, choose=choose, **extra)
     if not central:
         return np.asarray(result.masks), {"n_heads": seen[0], "ambiguous": False}
     head = seen[0]

@@ -27,8 +27,8 @@ from sunkit.batch.shards import (
     read_shards,
     record_results,
 )
-from sunkit.errors import CaptureError, DataFileError, SunkitError, ValidationError
-from sunkit.io import read_color, read_samples, write_labels, write_samples
+from sunkit.errors import CaptureError, DataFileError, IntrinsicsError, SunkitError, ValidationError
+from sunkit.io import read_capture, read_color, read_samples, write_labels, write_samples
 from sunkit.provenance import hash_files, now_utc, write_provenance
 from sunkit.seg.weights import DEFAULT_WEIGHTS  # a path only: torch loads when a file is read
 
@@ -61,6 +61,8 @@ class _SegmentTask:
     color: str
     label_path: str
     fingerprint: str
+    depth: str = ""  # with an RGB + depth model (Predictor.needs_depth): its depth and intrinsics files
+    intrinsics: str = ""
 
 
 def _record(plant_id: str, view: str, error: str, labels: str = "", n_instances: int = 0) -> dict[str, Any]:
@@ -73,8 +75,12 @@ def _segment_task(predictor: Predictor):
 
     def run(task: _SegmentTask) -> dict[str, Any]:
         try:
-            result = predictor.predict(read_color(task.color), view=task.view)
-        except (DataFileError, CaptureError) as e:
+            if task.depth:  # an RGB + depth model reads the capture's depth too
+                capture = read_capture(task.color, task.depth, task.intrinsics, view=task.view)
+                result = predictor.predict(capture.color, view=task.view, depth_mm=capture.depth_mm())
+            else:
+                result = predictor.predict(read_color(task.color), view=task.view)
+        except (DataFileError, CaptureError, IntrinsicsError) as e:
             record = _record(task.plant_id, task.view, str(e))
         else:
             instances = result.to_label_instances()
@@ -173,7 +179,9 @@ def segment_samples(
     out.mkdir(parents=True, exist_ok=True)
     shard_dir = prepare_out_dir(out, resume=resume, outputs=_OUTPUTS)
     names = _label_names(df)
-    hashes = hash_files(p for p in df["color"] if p)
+    depth = bool(getattr(predictor, "needs_depth", False))
+    path_columns = ("color", "depth", "intrinsics") if depth else ("color",)
+    hashes = hash_files(p for c in path_columns for p in df[c] if p)
     common = {  # what every capture's fingerprint shares
         "runner": "segment",
         "sunkit": sunkit.__version__,
@@ -185,10 +193,11 @@ def segment_samples(
 
     def make_task(row: Mapping[str, Any], fingerprint: str) -> _SegmentTask:
         return _SegmentTask(int(row["row"]), str(row["plant_id"]), str(row["view"]), str(row["color"]),
-                            label_of[int(row["row"])], fingerprint)
+                            label_of[int(row["row"])], fingerprint,
+                            *((str(row["depth"]), str(row["intrinsics"])) if depth else ()))
 
     records, fingerprints, tasks = plan_rows(
-        df, hashes, common, read_shards(out) if resume else {}, path_columns=("color",),
+        df, hashes, common, read_shards(out) if resume else {}, path_columns=path_columns,
         failed_record=_record, make_task=make_task,
     )
     results = run_serial(_segment_task(predictor), tasks)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from sunkit.seg.depth_channel import pad_values
 from sunkit.seg.letterbox import letterbox_params
 
 __all__ = [
@@ -107,7 +108,8 @@ def mosaic4(
     """
     s = int(imgsz)
     xc, yc = (int(v) for v in rng.uniform(s / 2, 3 * s / 2, size=2))
-    canvas = np.full((2 * s, 2 * s, 3), PAD_VALUE, dtype=np.uint8)
+    canvas = np.empty((2 * s, 2 * s, tiles[0][0].shape[2]), dtype=np.uint8)
+    canvas[:] = pad_values(tiles[0][0], PAD_VALUE)
     all_cls, all_masks = [], []
     for i, (img, cls, masks) in enumerate(tiles):
         h, w = img.shape[:2]
@@ -161,7 +163,7 @@ def letterbox_sample(
         masks = (
             np.stack([_resize_mask(m, uw, uh) for m in masks]) if len(masks) else np.zeros((0, uh, uw), bool)
         )
-    img = cv2.copyMakeBorder(img, top, bottom, left, right, cv2.BORDER_CONSTANT, value=(PAD_VALUE,) * 3)
+    img = cv2.copyMakeBorder(img, top, bottom, left, right, cv2.BORDER_CONSTANT, value=pad_values(img, PAD_VALUE))
     masks = np.pad(masks, ((0, 0), (top, bottom), (left, right)))
     return img, classes, masks
 
@@ -276,7 +278,7 @@ def random_affine(
         (out_size, out_size),
         flags=cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_CONSTANT,
-        borderValue=(PAD_VALUE,) * 3,
+        borderValue=pad_values(img, PAD_VALUE),
     )
     keep_cls, keep_masks = [], []
     for c, m in zip(classes, masks, strict=True):

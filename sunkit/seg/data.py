@@ -24,7 +24,15 @@ from torch.utils.data import DataLoader, Dataset, Subset
 from tqdm.auto import tqdm
 
 from sunkit.errors import ValidationError
-from sunkit.io import merge_fragments, rasterize_polygons, read_color, read_labels, read_samples
+from sunkit.io import (
+    merge_fragments,
+    rasterize_polygons,
+    read_color,
+    read_depth,
+    read_intrinsics,
+    read_labels,
+    read_samples,
+)
 from sunkit.seg.augment import (
     AugmentConfig,
     augment_hsv,
@@ -36,6 +44,7 @@ from sunkit.seg.augment import (
     random_affine,
     zoom_sample,
 )
+from sunkit.seg.depth_channel import with_depth
 
 __all__ = ["SegDataset", "collate", "build_dataloader"]
 
@@ -70,8 +79,12 @@ class SegDataset(Dataset):
         Downsampling of the overlap map (4: prototype resolution).
     progress : bool
         Progress bar while caching.
+    depth_channel : bool
+        Append each row's depth (its ``depth`` and ``intrinsics`` files) as a fourth channel
+        (:func:`sunkit.seg.depth_channel.with_depth`, before any resizing); colour augmentation
+        leaves it alone. Not with zoom crops.
 
-    Items are dicts with ``img`` (3, imgsz, imgsz) uint8 RGB, ``cls`` (n,) int64, ``bboxes`` (n, 4)
+    Items are dicts with ``img`` (3, imgsz, imgsz) uint8 RGB (4 with ``depth_channel``), ``cls`` (n,) int64, ``bboxes`` (n, 4)
     float32 normalised xywh, ``masks`` (imgsz/4, imgsz/4) uint8 overlap map and ``im_file``.
     """
 
@@ -88,6 +101,7 @@ class SegDataset(Dataset):
         cache: bool = True,
         mask_ratio: int = 4,
         progress: bool = False,
+        depth_channel: bool = False,
     ):
         df = samples if isinstance(samples, pd.DataFrame) else read_samples(samples)
         where = "<DataFrame>" if isinstance(samples, pd.DataFrame) else str(samples)
@@ -102,6 +116,16 @@ class SegDataset(Dataset):
             raise ValidationError(f"imgsz: expected a multiple of 32, got {imgsz}")
         self.color_files = labelled["color"].astype(str).tolist()
         self.label_files = labelled["labels"].astype(str).tolist()
+        self.depth_channel = bool(depth_channel)
+        if self.depth_channel:
+            if augment and hyp is not None and hyp.zoom > 0:
+                raise ValidationError("depth_channel: zoom crops are not supported with a depth channel "
+                                      "(train on pre-cut crops, augment zoom 0)")
+            missing = [c for c in ("depth", "intrinsics") if c not in labelled.columns]
+            if missing:
+                raise ValidationError(f"{where}: depth_channel needs the column(s) {missing}")
+            self.depth_files = labelled["depth"].astype(str).tolist()
+            self.intrinsics_files = labelled["intrinsics"].astype(str).tolist()
         self.imgsz = int(imgsz)
         self.augment = bool(augment)
         self.hyp = hyp if hyp is not None else AugmentConfig()
@@ -142,6 +166,12 @@ class SegDataset(Dataset):
         """Decoded image (resized to long side ``imgsz`` unless zoom crops need it whole) plus its
         merged instances as normalised polygons."""
         img = read_color(self.color_files[i])
+        if self.depth_channel:
+            depth = read_depth(self.depth_files[i])
+            if depth.shape != img.shape[:2]:
+                raise ValidationError(f"{self.depth_files[i]}: depth is {depth.shape}, its colour image "
+                                      f"{self.color_files[i]} is {img.shape[:2]}")
+            img = with_depth(img, depth * read_intrinsics(self.intrinsics_files[i]).mm_per_unit)
         if not self._native:
             img = self._resize(img)
         cls, polys = [], []
@@ -189,11 +219,14 @@ class SegDataset(Dataset):
                     img, cls, masks, out_size=s, scale=hyp.scale, translate=hyp.translate, rng=rng
                 )
         if self.augment:
-            img = augment_hsv(img, hgain=hyp.hsv_h, sgain=hyp.hsv_s, vgain=hyp.hsv_v, rng=rng)
+            rgb, extra = np.ascontiguousarray(img[..., :3]), img[..., 3:]  # colour augmentation leaves a depth channel alone
+            rgb = augment_hsv(rgb, hgain=hyp.hsv_h, sgain=hyp.hsv_s, vgain=hyp.hsv_v, rng=rng)
             if rng.random() < hyp.fliplr:
-                img, masks = fliplr(img, masks)
+                rgb, masks = fliplr(rgb, masks)
+                extra = np.ascontiguousarray(extra[:, ::-1])
             # last, so a recipe without it draws exactly what it drew before
-            img = augment_photometric(img, white_balance=hyp.white_balance, blur=hyp.blur, noise=hyp.noise, rng=rng)
+            rgb = augment_photometric(rgb, white_balance=hyp.white_balance, blur=hyp.blur, noise=hyp.noise, rng=rng)
+            img = np.concatenate([rgb, extra], axis=2) if extra.shape[2] else rgb
         out = format_targets(img, cls, masks, mask_ratio=self.mask_ratio)
         out["im_file"] = self.color_files[index]
         return out

@@ -165,6 +165,8 @@ class SegModel(nn.Module):
         Number of classes ``nc``.
     scale : str
         Key of :data:`SCALES`.
+    in_channels : {3, 4}
+        Input channels: 3 (RGB) or 4 (RGB + the depth channel of :mod:`sunkit.seg.depth_channel`).
 
     Notes
     -----
@@ -172,8 +174,10 @@ class SegModel(nn.Module):
     See the module docstring for the forward interface.
     """
 
-    def __init__(self, spec: VariantSpec, *, num_classes: int = 2, scale: str = "n") -> None:
+    def __init__(self, spec: VariantSpec, *, num_classes: int = 2, scale: str = "n", in_channels: int = 3) -> None:
         super().__init__()
+        if in_channels not in (3, 4):
+            raise ModelError(f"in_channels must be 3 (RGB) or 4 (RGB + depth), got {in_channels!r}")
         if scale not in SCALES:
             raise ModelError(f"scale must be one of {sorted(SCALES)}, got {scale!r}")
         if int(num_classes) != num_classes or num_classes < 1:
@@ -183,6 +187,7 @@ class SegModel(nn.Module):
         self.spec = spec
         self.scale = scale
         self.num_classes = int(num_classes)
+        self.in_channels = int(in_channels)
         self.reg_max = 16
         self.num_masks = 32
         ch = sc.ch
@@ -197,7 +202,7 @@ class SegModel(nn.Module):
         c0, c1_, c2_, c3_, c4_ = ch(64), ch(128), ch(256), ch(512), ch(1024)
         p3, p4, p5 = ch(256), ch(512), ch(1024)
         layers: list[nn.Module] = [
-            Conv(3, c0, 3, 2),  # 0  P1/2
+            Conv(self.in_channels, c0, 3, 2),  # 0  P1/2
             Conv(c0, c1_, 3, 2),  # 1  P2/4
             c3k2(2, c1_, c2_, False, 0.25),  # 2
             Conv(c2_, c2_, 3, 2),  # 3  P3/8
@@ -234,7 +239,7 @@ class SegModel(nn.Module):
         return self.head.stride
 
     def forward_features(self, x: torch.Tensor) -> list[torch.Tensor]:
-        """Backbone + neck: ``[B, 3, H, W] -> [P3 [B, c, H/8, W/8], P4 [.., H/16, ..], P5 [.., H/32, ..]]``."""
+        """Backbone + neck: ``[B, in_channels, H, W] -> [P3 [B, c, H/8, W/8], P4 [.., H/16, ..], P5 [.., H/32, ..]]``."""
         m = self.layers
         x = m[1](m[0](x))
         x = m[2](x)
@@ -272,7 +277,8 @@ class SegModel(nn.Module):
         return self
 
 
-def build_model(variant: str = "mbla-yolo", *, num_classes: int = 2, scale: str | None = None) -> SegModel:
+def build_model(variant: str = "mbla-yolo", *, num_classes: int = 2, scale: str | None = None,
+                in_channels: int = 3) -> SegModel:
     """Build a registered segmentation model with freshly initialised weights.
 
     Parameters
@@ -283,6 +289,8 @@ def build_model(variant: str = "mbla-yolo", *, num_classes: int = 2, scale: str 
         Number of classes (2: disc_surface, disc_edge).
     scale : {"n", "s", "m"}, optional
         Model size; default ``"n"``.
+    in_channels : {3, 4}
+        3: RGB input ``[B, 3, H, W]``; 4: RGB + depth channel ``[B, 4, H, W]``.
 
     Returns
     -------
@@ -296,4 +304,4 @@ def build_model(variant: str = "mbla-yolo", *, num_classes: int = 2, scale: str 
     """
     if variant not in VARIANTS:
         raise ModelError(f"unknown variant {variant!r}; expected one of {list(VARIANTS)}")
-    return SegModel(VARIANTS[variant], num_classes=num_classes, scale=scale or "n")
+    return SegModel(VARIANTS[variant], num_classes=num_classes, scale=scale or "n", in_channels=in_channels)

@@ -80,7 +80,7 @@ def export_inference_onnx(model, path: str | os.PathLike[str], *, opset: int = 1
         with warnings.catch_warnings(), torch.no_grad():
             warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and tracer chatter
             torch.onnx.export(
-                DecodedOutputs(m).eval(), (torch.zeros(1, 3, 64, 64),), tmp, input_names=["images"],
+                DecodedOutputs(m).eval(), (torch.zeros(1, getattr(m, "in_channels", 3), 64, 64),), tmp, input_names=["images"],
                 output_names=["preds", "proto"], opset_version=opset, dynamo=False,
                 dynamic_axes={"images": {0: "batch", 2: "height", 3: "width"},
                               "preds": {0: "batch", 2: "anchors"},

@@ -55,6 +55,7 @@ import numpy as np
 
 from sunkit.errors import ModelError, ValidationError
 from sunkit.provenance import hash_file
+from sunkit.seg.depth_channel import pad_values, with_depth
 from sunkit.seg.letterbox import crop_square, letterbox, scale_boxes
 from sunkit.seg.masks import paste_result, soft_masks_in_boxes
 from sunkit.seg.nms import non_max_suppression
@@ -93,6 +94,10 @@ class Predictor:
         A single-task disc-edge predictor (one-pass, its classes ``(1,)``) that segments the zoom crop;
         its disc-edge detections replace this model's (:meth:`predict`). Needs zoom.
         ``config.edge_weights`` is not read here (:func:`load_predictor` resolves it).
+    in_channels : {3, 4}
+        The model's input channels: 4 for an RGB + depth model (:mod:`sunkit.seg.depth_channel`),
+        which then needs the capture's depth (:meth:`predict` ``depth_mm``); supported as the edge
+        model or a one-pass predictor.
 
     Attributes
     ----------
@@ -102,8 +107,13 @@ class Predictor:
     """
 
     def __init__(self, model: Any, config: PredictConfig | None = None, *, device: str = "cpu",
-                 refiner: Refiner | None = None, edge: Predictor | None = None) -> None:
+                 refiner: Refiner | None = None, edge: Predictor | None = None, in_channels: int = 3) -> None:
         config = PredictConfig() if config is None else config
+        if in_channels not in (3, 4):
+            raise ValidationError(f"in_channels: expected 3 (RGB) or 4 (RGB + depth), got {in_channels!r}")
+        if in_channels == 4 and config.zoom:
+            raise ValidationError("in_channels: a four-channel (RGB + depth) model runs as the edge model or "
+                                  "one-pass (zoom=False), not as a zooming main model")
         if refiner is not None and not config.zoom:
             raise ValidationError("refiner: works on the zoom crop; it needs zoom=True")
         if edge is not None and not config.zoom:
@@ -124,6 +134,12 @@ class Predictor:
         self.model = model.to(self.device).eval()
         self.refiner = refiner
         self.edge = edge
+        self.in_channels = int(in_channels)
+
+    @property
+    def needs_depth(self) -> bool:
+        """Whether :meth:`predict` needs the capture's depth (a four-channel model or edge model)."""
+        return self.in_channels == 4 or (self.edge is not None and self.edge.in_channels == 4)
 
     def _forward(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``preds [B, 4+nc+32, A]`` and ``proto [B, 32, h/4, w/4]`` (float32 arrays) of the letterboxed
@@ -140,7 +156,8 @@ class Predictor:
         return np.asarray(out[0], dtype=np.float32), np.asarray(out[1], dtype=np.float32)
 
     def predict(self, color: np.ndarray, *, view: str | None = None,
-                choose: Callable[[SegResult], int | None] | None = None) -> SegResult:
+                choose: Callable[[SegResult], int | None] | None = None,
+                depth_mm: np.ndarray | None = None) -> SegResult:
         """Segment one RGB image.
 
         Parameters
@@ -155,6 +172,9 @@ class Predictor:
             ``first-pass result -> detection index`` of the head to zoom on (the target among several
             heads, e.g. :func:`sunkit.seg.target.choose_head` with the capture's depth); None or a
             None index: the top detection. Only with zoom.
+        depth_mm : (H, W) float, keyword-only
+            The capture's depth in mm (0 = none), aligned with ``color``; needed only when
+            :attr:`needs_depth` (and then cut with the zoom crop for the edge model).
 
         Returns
         -------
@@ -163,8 +183,15 @@ class Predictor:
         """
         cfg = self.config
         color = _rgb(color)
+        if self.needs_depth:
+            if depth_mm is None:
+                raise ValidationError("depth_mm: this predictor's model reads depth (an RGB + depth model); "
+                                      "pass the capture's depth in mm")
+            depth_mm = np.asarray(depth_mm)
+            if depth_mm.shape != color.shape[:2]:
+                raise ValidationError(f"depth_mm: {depth_mm.shape} does not match the colour image's {color.shape[:2]}")
         if not cfg.zoom:
-            return self._segment(color)
+            return self._segment(color if self.in_channels == 3 else with_depth(color, depth_mm))
         first = self._run(color, conf=min(cfg.zoom_conf, cfg.conf)).result
         window = self.zoom_window(first, index=None if choose is None else choose(first))
         if window is not None:
@@ -175,7 +202,10 @@ class Predictor:
                 soft = self._segment_soft(crop)
                 res = self.refiner.apply(crop, soft.result, soft.probs)
             if self.edge is not None and view != "front":
-                res = res.with_classes_from(self.edge._segment(crop), (EDGE_CLASS,))
+                edge_in = crop
+                if self.edge.in_channels == 4:
+                    edge_in = with_depth(crop, crop_square(depth_mm, *window, color=0)[0])
+                res = res.with_classes_from(self.edge._segment(edge_in), (EDGE_CLASS,))
             second = paste_result(res, origin, color.shape[:2])
             if len(second.scores):
                 return second
@@ -237,7 +267,7 @@ class Predictor:
         """:meth:`_run` of several images, letterboxed to one shape when they can be and then sent
         through the model as one batch (the same outputs as one forward each, fewer calls)."""
         cfg = self.config
-        boxed = [letterbox(c, (cfg.imgsz, cfg.imgsz), auto=cfg.auto, stride=32) for c in colors]
+        boxed = [letterbox(c, (cfg.imgsz, cfg.imgsz), auto=cfg.auto, stride=32, color=pad_values(c)) for c in colors]
         groups: dict[tuple[int, ...], list[int]] = {}
         for i, (img, _, _) in enumerate(boxed):
             groups.setdefault(img.shape, []).append(i)
@@ -277,7 +307,7 @@ class Predictor:
                 cell_px = 4.0 / min(ratio)
                 radius = cfg.refine_radius_px or max(1, round(cell_px / 2))
                 which = np.array([mapping[int(c)] in cfg.refine_classes for c in det[:, 5].tolist()])
-                refine = {"guide": color, "refine": which, "radius_px": int(radius), "eps": cfg.refine_eps}
+                refine = {"guide": color[..., :3], "refine": which, "radius_px": int(radius), "eps": cfg.refine_eps}
             bm = soft_masks_in_boxes(logits, boxes, ratio, pad, (h0, w0), thresholds=thr, soft=firsts, **refine)
             inst_np = bm.masks  # [N, H, W] bool
             keep = inst_np.reshape(n, -1).any(1)
@@ -383,7 +413,8 @@ def load_predictor(
                                                         edge_weights=None), device=device)
         config = config.replace(edge_weights=os.fspath(edge_path))
     config = config.replace(imgsz=int(size) if size else 640, classes=classes, zoom=zoom)
-    return Predictor(model, config, device=device, refiner=refiner, edge=edge)
+    return Predictor(model, config, device=device, refiner=refiner, edge=edge,
+                     in_channels=int(stored.get("in_channels", 3)))
 
 
 def _load_model(path: Path, backend: str) -> tuple[Any, dict[str, Any]]:
@@ -407,6 +438,8 @@ def _load_model(path: Path, backend: str) -> tuple[Any, dict[str, Any]]:
     classes = _meta_get(meta, "classes")
     stored = {"imgsz": _meta_get(meta, "imgsz"), "classes": None if classes is None else [int(c) for c in classes],
               "zoom": float(_meta_get(meta, "zoom") or 0.0) > 0}
+    if int(meta.get("in_channels", 3)) != 3:  # absent from 3-channel files and their cached settings
+        stored["in_channels"] = int(meta["in_channels"])
     if backend == "onnx":
         from sunkit.seg.onnx_backend import onnx_model_for
 

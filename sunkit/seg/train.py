@@ -102,11 +102,12 @@ def train(config: TrainConfig | dict | str | Path, *, stop_after_epochs: int | N
     classes = list(cfg.classes) if cfg.classes is not None else list(range(len(CLASS_NAMES)))
     nc = len(classes)
     dataset = SegDataset(cfg.data, split="train", imgsz=cfg.imgsz, augment=True, hyp=cfg.augment, classes=classes,
-                         seed=cfg.seed, cache=cfg.cache, progress=cfg.progress)
+                         seed=cfg.seed, cache=cfg.cache, progress=cfg.progress, depth_channel=cfg.depth_channel)
     val = cfg.val and _has_val_rows(cfg.data)
     if cfg.val and not val:
         log.warning("%s: no labelled rows with split 'val'; training without validation", cfg.data)
-    model = build_model(cfg.variant, num_classes=nc, scale=cfg.model_scale).to(device)
+    model = build_model(cfg.variant, num_classes=nc, scale=cfg.model_scale,
+                        in_channels=4 if cfg.depth_channel else 3).to(device)
     init_sha = _load_init_weights(model, cfg, nc) if cfg.init_weights and not cfg.resume else None
     for name, p in model.named_parameters():
         if ".dfl" in name or name.startswith("dfl"):
@@ -357,8 +358,24 @@ def _load_init_weights(model: nn.Module, cfg: TrainConfig, nc: int) -> str:
     state = init_model.float().state_dict()
     if cfg.init_classes is not None:
         state = _select_classes(state, model.state_dict(), list(cfg.init_classes), where=cfg.init_weights)
+    state = _widen_input(state, model.state_dict(), where=cfg.init_weights)
     model.load_state_dict(state)
     return hash_file(path)
+
+
+def _widen_input(state: dict, target: dict, *, where: str) -> dict:
+    """``state`` of a 3-channel model fitted to a 4-channel ``target``: the first convolution's weight
+    ``[c, 3, k, k]`` gains a zero depth slice ``[c, 1, k, k]``, so the outputs are the init model's
+    until training moves it. Any other mismatch is left for ``load_state_dict`` to report."""
+    key = "layers.0.conv.weight"
+    src, dst = state.get(key), target.get(key)
+    if src is None or dst is None or src.shape == dst.shape:
+        return state
+    if src.shape[1] == 3 and dst.shape[1] == 4 and src.shape[0] == dst.shape[0] and src.shape[2:] == dst.shape[2:]:
+        zeros = torch.zeros((src.shape[0], 1, *src.shape[2:]), dtype=src.dtype)
+        return {**state, key: torch.cat([src, zeros], dim=1)}
+    raise ModelError(f"{where}: the init model's input convolution is {tuple(src.shape)}, this model needs "
+                     f"{tuple(dst.shape)} (a 4-channel init for a 3-channel run cannot drop its depth weights)")
 
 
 def _as_list(values):

@@ -137,6 +137,11 @@ class TrainConfig:
     mask_boundary_weight : float
         Extra weight of the ground truth's boundary pixels in the mask loss (0: the plain loss;
         see :class:`sunkit.seg.loss.SegmentationLoss`).
+    depth_channel : bool
+        Train a four-channel model: each image's depth (its ``samples.csv`` row's ``depth`` and
+        ``intrinsics``) becomes a fourth input channel (:mod:`sunkit.seg.depth_channel`). With
+        3-channel ``init_weights`` the first convolution's depth weights start at zero, so the run
+        starts from exactly the init model's outputs.
 
     Notes
     -----
@@ -185,6 +190,7 @@ class TrainConfig:
     init_classes: tuple[int, ...] | None = None
     skip_empty_masks: bool = False
     mask_boundary_weight: float = 0.0
+    depth_channel: bool = False
 
     def __post_init__(self) -> None:
         for name in ("classes", "init_classes"):

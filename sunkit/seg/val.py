@@ -31,11 +31,13 @@ from sunkit.io import (
     CLASS_NAMES,
     merge_fragments,
     rasterize_polygons,
+    read_capture,
     read_color,
     read_intrinsics,
     read_labels,
     read_samples,
 )
+from sunkit.seg.depth_channel import pad_values, with_depth
 from sunkit.seg.letterbox import letterbox
 from sunkit.seg.masks import crop_to_boxes
 from sunkit.seg.metrics import MetricAccumulator
@@ -241,8 +243,11 @@ def validate(
                                           f"{shape0[k][1]}x{shape0[k][0]}")
                 labels.append(read_labels(rows[k].labels))
                 sizes.append((h0, w0))
+                if getattr(model, "in_channels", 3) == 4:  # an RGB + depth model: the depth channel too
+                    r = rows[k]
+                    image = with_depth(image, read_capture(r.color, r.depth, r.intrinsics).depth_mm())
                 im1 = load_val_image(image, imgsz)
-                out, ratio, pad = letterbox(im1, canvas, auto=False, scaleup=False)
+                out, ratio, pad = letterbox(im1, canvas, auto=False, scaleup=False, color=pad_values(im1))
                 lb.append(out)
                 geo.append(((im1.shape[1] * ratio[0] / w0, im1.shape[0] * ratio[1] / h0), pad))
             x = torch.from_numpy(np.stack(lb)).to(dev).permute(0, 3, 1, 2).float() / 255.0
@@ -346,7 +351,11 @@ def validate_predictor(
         h0, w0 = image.shape[:2]
         if (h0, w0) != _image_shape(row):
             raise ValidationError(f"{row.color}: image is {w0}x{h0} but its intrinsics disagree")
-        res = predictor.predict(image, view=row.view)
+        if getattr(predictor, "needs_depth", False):  # an RGB + depth model reads the depth too
+            extra = {"depth_mm": read_capture(row.color, row.depth, row.intrinsics).depth_mm()}
+        else:
+            extra = {}
+        res = predictor.predict(image, view=row.view, **extra)
         gb, gc, gm = _targets_full(read_labels(row.labels), (h0, w0), set(ids))
         sinks = [acc]
         if by is not None:

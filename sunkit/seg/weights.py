@@ -12,6 +12,7 @@ key                  meaning
 ``classes``          dataset class of each head class (``[0, 1]``; ``[1]`` for an edge-only model)
 ``class_names``      names of the head classes (``["disc_surface", "disc_edge"]``)
 ``imgsz``            training image size in pixels (the default inference size)
+``in_channels``      optional: 4 for an RGB + depth model (:mod:`sunkit.seg.depth_channel`); absent: 3
 ``train_config``     the :class:`sunkit.seg.train_config.TrainConfig` as a dict
 ``train_resolved``   what the run resolved (:class:`sunkit.seg.resolved.ResolvedTraining` as a dict)
 ``epochs``           epochs trained; ``wall_time_s`` training time; ``device`` where it ran
@@ -185,7 +186,7 @@ def _members(sources: list[str | Path], path: str | Path, key: str) -> tuple[lis
     if len(sources) < 2:
         raise ModelError(f"{path}: needs at least two weights files, got {len(sources)}")
     payloads = [_read(Path(s)) for s in sources]
-    keys = ("variant", "scale", "num_classes", "classes", "imgsz")
+    keys = ("variant", "scale", "num_classes", "classes", "imgsz", "in_channels")
     ref = {k: payloads[0].get(k) for k in keys}
     for src, pl in zip(sources, payloads, strict=True):
         if "ensemble_states" in pl:
@@ -271,7 +272,8 @@ def load_weights(path: str | Path | None = None, *, device="cpu"):
     models = []
     for states in [payload["model_state"], *payload.get("ensemble_states", [])]:
         model = build_model(
-            payload["variant"], num_classes=int(payload["num_classes"]), scale=payload.get("scale", "n")
+            payload["variant"], num_classes=int(payload["num_classes"]), scale=payload.get("scale", "n"),
+            in_channels=int(payload.get("in_channels", 3)),
         )
         state = {k: (v.float() if v.is_floating_point() else v) for k, v in states.items()}
         try:
@@ -317,7 +319,9 @@ def checkpoint_to_weights(checkpoint: dict | str | Path) -> dict:
     cfg = checkpoint["config"]
     res = checkpoint.get("resolved") or cfg.get("_resolved", {})
     classes = res.get("classes") or (cfg["classes"] if cfg.get("classes") is not None else [0, 1])
+    depth = {"in_channels": 4} if cfg.get("depth_channel") else {}  # 3-channel files stay as they were
     return {
+        **depth,
         "model_state": checkpoint["ema"],
         "variant": cfg["variant"],
         "scale": cfg.get("model_scale", "n"),
