@@ -81,6 +81,10 @@ def test_a_widened_init_keeps_the_three_channel_models_outputs():
         _widen_input(m4.state_dict(), m3.state_dict(), where="init.pt")
     with pytest.raises(ModelError, match="in_channels"):
         build_model("mbla-yolo", in_channels=1)
+    from sunkit.seg.complexity import count_macs
+
+    # the depth slice adds one input channel's worth of the first convolution, nothing else
+    assert count_macs(m4, 64, 64) - count_macs(m3, 64, 64) == 16 * 9 * 32 * 32
 
 
 class DepthEdgeModel(nn.Module):

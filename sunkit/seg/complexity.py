@@ -83,7 +83,8 @@ def count_params(model: nn.Module) -> int:
 
 @torch.no_grad()
 def count_macs(model: nn.Module, height_px: int, width_px: int) -> int:
-    """Multiply-accumulates of one eval-mode forward on a ``[1, 3, height_px, width_px]`` zero image.
+    """Multiply-accumulates of one eval-mode forward on a ``[1, C, height_px, width_px]`` zero image
+    (``C`` the model's ``in_channels``: 3, or 4 for an RGB + depth model).
 
     Counted by forward hooks on leaf modules matched by exact type (see the module docstring).
     The model's train/eval state is restored afterwards.
@@ -101,7 +102,8 @@ def count_macs(model: nn.Module, height_px: int, width_px: int) -> int:
     p = next(model.parameters())
     try:
         model.eval()
-        model(torch.zeros(1, 3, height_px, width_px, dtype=p.dtype, device=p.device))
+        c = int(getattr(model, "in_channels", 3))
+        model(torch.zeros(1, c, height_px, width_px, dtype=p.dtype, device=p.device))
     finally:
         for h in handles:
             h.remove()

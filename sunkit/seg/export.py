@@ -1,6 +1,7 @@
 """ONNX export of the segmentation models and an onnxruntime parity check (the edge-device path).
 
-The exported graph takes ``images`` ``[1, 3, imgsz, imgsz]`` float32 RGB in ``[0, 1]`` and returns the
+The exported graph takes ``images`` ``[1, 3, imgsz, imgsz]`` float32 RGB in ``[0, 1]`` (``[1, 4, ...]``
+with the depth channel of an RGB + depth model, :mod:`sunkit.seg.depth_channel`) and returns the
 eval-mode outputs of :class:`~sunkit.seg.model.SegModel`: ``preds`` ``[1, 4 + nc + 32, A]`` (xywh pixels,
 sigmoid scores, mask coefficients) and ``proto`` ``[1, 32, imgsz/4, imgsz/4]``.
 """
@@ -85,7 +86,7 @@ def export_onnx(
     if fuse and hasattr(m, "fuse"):
         m.fuse()
     wrapper = DecodedOutputs(m).eval()
-    x = torch.zeros(1, 3, imgsz, imgsz)
+    x = torch.zeros(1, int(getattr(m, "in_channels", 3)), imgsz, imgsz)  # 4 for an RGB + depth model
     with warnings.catch_warnings():
         # the exporter's own deprecation chatter (torch internals), not ours
         warnings.simplefilter("ignore", FutureWarning)

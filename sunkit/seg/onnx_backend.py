@@ -53,7 +53,8 @@ def export_inference_onnx(model, path: str | os.PathLike[str], *, opset: int = 1
     Parameters
     ----------
     model : nn.Module
-        Eval forward ``[B, 3, h, w] -> (preds [B, 4+nc+32, A], proto [B, 32, h/4, w/4])``, ``h`` and
+        Eval forward ``[B, C, h, w] -> (preds [B, 4+nc+32, A], proto [B, 32, h/4, w/4])`` (``C`` its
+        ``in_channels``: 3, or 4 for an RGB + depth model), ``h`` and
         ``w`` multiples of 32; copied, not modified (BatchNorm is folded in the copy).
     path : path
         Output ``.onnx`` file; written under a temporary name in its folder, then renamed.
