@@ -6,8 +6,8 @@ Usage::
 
 Each ``EVAL_DIR`` is an ``edge_learning_curve.py eval`` folder (default: every
 ``runs/lc_eval/tune_*`` folder with a ``summary.json``, the held-out side views of
-``data/lc_eval/tune_s777``; folders whose per-view IoUs are identical, one model scored twice, are
-counted once). For every
+``data/lc_eval/tune_s777``; folders with the same thickness MAPE, plant count and mean IoU, one
+model scored twice, are counted once). For every
 side view it compares the predicted disc-edge mask (``segment/`` labels) with the label mask:
 
 - mask IoU;
@@ -95,7 +95,9 @@ def main(argv: list[str] | None = None) -> int:
     dirs = ns.dirs or sorted(p.parent for p in (ROOT / "runs" / "lc_eval").glob("tune_*/summary.json"))
     seen, rows = set(), []
     for d in dirs:
-        key = (d / "edge_iou.csv").read_bytes()  # the same model scored again gives the same views
+        # the same model scored again (another date, backend) gives the same thickness and mean IoU
+        summary = json.loads((d / "summary.json").read_text())
+        key = (summary["thickness_mape"], summary["plants_with_thickness"], round(summary["edge_iou_mean"], 3))
         if key in seen:
             continue
         seen.add(key)
