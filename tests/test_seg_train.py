@@ -7,7 +7,7 @@ import torch
 import yaml
 from seg_train_helpers import legacy_checkpoint, make_dataset
 
-from sunkit.errors import ModelError
+from sunkit.errors import ModelError, ValidationError
 from sunkit.seg.augment import AugmentConfig
 from sunkit.seg.data import SegDataset, collate
 from sunkit.seg.loss import SegmentationLoss
@@ -201,7 +201,7 @@ def test_train_init_weights_starts_from_the_given_weights(samples, tmp_path):
 
 
 def test_train_init_weights_of_another_variant_raises(samples, tmp_path):
-    from sunkit.errors import ModelError
+    from sunkit.errors import ModelError, ValidationError
 
     train(_cfg(samples, tmp_path / "a"))
     with pytest.raises(ModelError, match="init weights are mbla-yolo"):
@@ -209,10 +209,28 @@ def test_train_init_weights_of_another_variant_raises(samples, tmp_path):
 
 
 def test_train_init_weights_from_an_ensemble_raises(samples, tmp_path):
-    from sunkit.errors import ModelError
+    from sunkit.errors import ModelError, ValidationError
     from sunkit.seg.weights import save_ensemble
 
     train(_cfg(samples, tmp_path / "a"))
     ens = save_ensemble([tmp_path / "a" / "last.pt", tmp_path / "a" / "last.pt"], tmp_path / "ens.pt")
     with pytest.raises(ModelError, match="an ensemble cannot initialise a training run"):
         train(_cfg(samples, tmp_path / "b", init_weights=str(ens)))
+
+
+def test_save_period_exports_the_ema_snapshots_that_average_into_one_model(samples, tmp_path):
+    from sunkit.seg.weights import read_weights_meta, save_average
+
+    train(_cfg(samples, tmp_path / "run", epochs=4, save_period=2, max_batches=1))
+    snaps = sorted((tmp_path / "run").glob("epoch*.pt"))
+    assert [p.name for p in snaps] == ["epoch002.pt", "epoch004.pt"]
+    assert [read_weights_meta(p)["epochs"] for p in snaps] == [2, 4]
+    # the last snapshot is the last checkpoint's EMA, as its export
+    last, _ = load_weights(export_weights(tmp_path / "run" / "last.pt", tmp_path / "last.pt"))
+    snap, _ = load_weights(snaps[-1])
+    for a, b in zip(last.state_dict().values(), snap.state_dict().values(), strict=True):
+        torch.testing.assert_close(a, b)
+    avg, _ = load_weights(save_average(snaps, tmp_path / "swa.pt"))
+    assert avg.num_classes == 2
+    with pytest.raises(ValidationError, match="save_period"):
+        _cfg(samples, tmp_path / "x", save_period=0).validate()

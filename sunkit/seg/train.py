@@ -45,7 +45,7 @@ from sunkit.seg.optim import build_optimizer, lr_schedule, optimizer_step, warm_
 from sunkit.seg.resolved import ResolvedTraining, fit_epochs_to_budget, resolve_training
 from sunkit.seg.train_config import TrainConfig
 from sunkit.seg.val import validate
-from sunkit.seg.weights import load_weights, resolve_weights
+from sunkit.seg.weights import checkpoint_to_weights, load_weights, resolve_weights, save_weights
 
 __all__ = ["train", "train_one_epoch", "evaluate", "checkpoint"]
 
@@ -189,6 +189,9 @@ def train(config: TrainConfig | dict | str | Path, *, stop_after_epochs: int | N
             **meta,
         }
         checkpoint(files, state, rows, is_best=is_best)
+        if cfg.save_period and epoch % cfg.save_period == 0:
+            snapshot = checkpoint_to_weights(state)
+            save_weights(snapshot.pop("model_state"), files.root / f"epoch{epoch:03d}.pt", meta=snapshot)
         log.info("epoch %d/%d %.0f s (%.2f img/s) %s%s", epoch, res.epochs, epoch_s, row["imgs_per_s"],
                  " ".join(f"{n}={row[f'train/{n}']:.3f}" for n in LOSS_NAMES),
                  "".join(f" {k}={metrics[k]:.3f}" for k in ("box_map50", "mask_map50", "mask_map") if k in metrics))

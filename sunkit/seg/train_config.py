@@ -142,6 +142,10 @@ class TrainConfig:
         ``intrinsics``) becomes a fourth input channel (:mod:`sunkit.seg.depth_channel`). With
         3-channel ``init_weights`` the first convolution's depth weights start at zero, so the run
         starts from exactly the init model's outputs.
+    save_period : int or None
+        Also export the EMA weights every this many epochs as a weights file
+        ``<out>/epoch<NNN>.pt`` (snapshots to average, :func:`sunkit.seg.weights.save_average`);
+        None: only ``last.pt`` / ``best.pt``.
 
     Notes
     -----
@@ -191,6 +195,7 @@ class TrainConfig:
     skip_empty_masks: bool = False
     mask_boundary_weight: float = 0.0
     depth_channel: bool = False
+    save_period: int | None = None
 
     def __post_init__(self) -> None:
         for name in ("classes", "init_classes"):
@@ -307,6 +312,8 @@ class TrainConfig:
             raise bad("init_classes", "null, or distinct class ids of the init_weights model (needs init_weights)")
         if self.max_batches is not None and self.max_batches < 1:
             raise bad("max_batches", "an integer >= 1 or null")
+        if self.save_period is not None and self.save_period < 1:
+            raise bad("save_period", "an integer >= 1 or null")
         if self.close_mosaic < 0:
             raise bad("close_mosaic", "an integer >= 0")
         if self.time_budget_min is not None and self.time_budget_min <= 0:
