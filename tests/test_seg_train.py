@@ -201,7 +201,7 @@ def test_train_init_weights_starts_from_the_given_weights(samples, tmp_path):
 
 
 def test_train_init_weights_of_another_variant_raises(samples, tmp_path):
-    from sunkit.errors import ModelError, ValidationError
+    from sunkit.errors import ModelError
 
     train(_cfg(samples, tmp_path / "a"))
     with pytest.raises(ModelError, match="init weights are mbla-yolo"):
@@ -209,7 +209,7 @@ def test_train_init_weights_of_another_variant_raises(samples, tmp_path):
 
 
 def test_train_init_weights_from_an_ensemble_raises(samples, tmp_path):
-    from sunkit.errors import ModelError, ValidationError
+    from sunkit.errors import ModelError
     from sunkit.seg.weights import save_ensemble
 
     train(_cfg(samples, tmp_path / "a"))
