@@ -144,3 +144,30 @@ def test_a_depth_runs_weights_file_builds_a_four_channel_predictor(tmp_path):
     assert read_weights_meta(path)["in_channels"] == 4
     assert load_weights(path)[0].in_channels == 4
     assert load_predictor(path).in_channels == 4
+
+
+def test_a_four_channel_model_runs_the_same_through_onnx_runtime_and_torch(tmp_path, monkeypatch):
+    from sunkit.seg.model import build_model
+    from sunkit.seg.predict import load_predictor
+    from sunkit.seg.predict_config import PredictConfig
+    from sunkit.seg.weights import export_weights
+
+    monkeypatch.setenv("SUNKIT_ONNX_CACHE", str(tmp_path / "cache"))
+    torch.manual_seed(0)
+    ck = {"ema": build_model("mbla-yolo", num_classes=1, in_channels=4).state_dict(),
+          "config": {"variant": "mbla-yolo", "imgsz": 64, "classes": [1], "depth_channel": True},
+          "epoch": 1, "wall_time_s": 1.0}
+    torch.save(ck, tmp_path / "last.pt")
+    path = export_weights(tmp_path / "last.pt", tmp_path / "edge.pt")
+    rgb = np.random.default_rng(0).integers(0, 255, (48, 64, 3), dtype=np.uint8)
+    depth = np.random.default_rng(1).uniform(400, 600, (48, 64))
+    fast = load_predictor(path, PredictConfig(backend="onnx", zoom=False))
+    ref = load_predictor(path, PredictConfig(backend="torch", zoom=False))
+    assert fast.in_channels == ref.in_channels == 4
+    x = np.concatenate([rgb, encode_depth(depth)[..., None]], 2).transpose(2, 0, 1)[None].astype(np.float32) / 255
+    x = np.pad(x, ((0, 0), (0, 0), (8, 8), (0, 0)))  # a 64 x 64 letterbox of the 48 x 64 image
+    a, b = fast._forward(x), ref._forward(x)
+    np.testing.assert_allclose(a[0], b[0], rtol=1e-3, atol=1e-3)
+    assert fast.predict(rgb, depth_mm=depth).masks.shape == (2, 48, 64)
+    # a cached export loads without the weights' torch model and still knows it reads depth
+    assert load_predictor(path, PredictConfig(backend="onnx", zoom=False)).in_channels == 4
