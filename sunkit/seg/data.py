@@ -84,8 +84,9 @@ class SegDataset(Dataset):
         (:func:`sunkit.seg.depth_channel.with_depth`, before any resizing); colour augmentation
         leaves it alone. Not with zoom crops.
 
-    Items are dicts with ``img`` (3, imgsz, imgsz) uint8 RGB (4 with ``depth_channel``), ``cls`` (n,) int64, ``bboxes`` (n, 4)
-    float32 normalised xywh, ``masks`` (imgsz/4, imgsz/4) uint8 overlap map and ``im_file``.
+    Items are dicts with ``img`` (3, imgsz, imgsz) uint8 RGB (4 channels with ``depth_channel``),
+    ``cls`` (n,) int64, ``bboxes`` (n, 4) float32 normalised xywh, ``masks`` (imgsz/4, imgsz/4) uint8
+    overlap map and ``im_file``.
     """
 
     def __init__(
@@ -219,7 +220,8 @@ class SegDataset(Dataset):
                     img, cls, masks, out_size=s, scale=hyp.scale, translate=hyp.translate, rng=rng
                 )
         if self.augment:
-            rgb, extra = np.ascontiguousarray(img[..., :3]), img[..., 3:]  # colour augmentation leaves a depth channel alone
+            # colour augmentation leaves a depth channel alone; the flip moves it with the image
+            rgb, extra = np.ascontiguousarray(img[..., :3]), img[..., 3:]
             rgb = augment_hsv(rgb, hgain=hyp.hsv_h, sgain=hyp.hsv_s, vgain=hyp.hsv_v, rng=rng)
             if rng.random() < hyp.fliplr:
                 rgb, masks = fliplr(rgb, masks)

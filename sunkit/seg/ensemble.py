@@ -42,6 +42,11 @@ class EnsembleSeg(nn.Module):
         if len(models) < 2:
             raise ModelError(f"an ensemble needs at least two models, got {len(models)}")
         self.members = nn.ModuleList(models)
+        channels = {int(getattr(m, "in_channels", 3)) for m in models}
+        if len(channels) != 1:
+            raise ModelError(f"an ensemble's members must take the same input channels, got {sorted(channels)}")
+        #: Input channels of every member: 3 (RGB) or 4 (RGB + depth, :mod:`sunkit.seg.depth_channel`).
+        self.in_channels = channels.pop()
 
     def fuse(self) -> EnsembleSeg:
         """Fold each member's BatchNorm into its convolutions (members without ``fuse`` are kept)."""
