@@ -18,6 +18,7 @@ import argparse
 import json
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +49,20 @@ def score(plants_csv: Path | pd.DataFrame, truth_csv: Path) -> dict:
             out["diameter_off_15pct_unflagged"] = int((far & (flags == "")).sum())
             out["diameter_worst_pct"] = round(float(100 * err.abs().max()), 1) if ok.any() else float("nan")
     return out
+
+
+def score_pooled(runs: list[tuple[pd.DataFrame, Path]]) -> dict:
+    """:func:`score` of several runs' plants together: ``(plants table, truth_csv)`` pairs, each
+    run's plant ids kept apart by its position."""
+    plants, truths = [], []
+    for i, (p, truth_csv) in enumerate(runs):
+        t = pd.read_csv(truth_csv, dtype={"plant_id": str})
+        plants.append(p.assign(plant_id=f"{i}:" + p["plant_id"].astype(str)))
+        truths.append(t.assign(plant_id=f"{i}:" + t["plant_id"]))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "truth.csv"
+        pd.concat(truths).to_csv(path, index=False)
+        return score(pd.concat(plants), path)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -17,7 +17,6 @@ import argparse
 import dataclasses
 import json
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -50,26 +49,21 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if len(args.pairs) % 2:
         ap.error("give RUN TRUTH_CSV pairs")
-    from eval_field import score
+    from eval_field import score, score_pooled
 
     runs = [(Path(a), Path(b)) for a, b in zip(args.pairs[::2], args.pairs[1::2], strict=True)]
     cols = ["diameter_mape", "diameter_r2", "diameter_off_15pct", "diameter_off_15pct_unflagged", "diameter_worst_pct"]
     print("| run | disagree_rule | " + " | ".join(cols) + " |")
     print("|---" * (len(cols) + 2) + "|")
     for rule in args.disagree_rule:
-        pooled_p, pooled_t = [], []
-        for i, (run, truth) in enumerate(runs):
+        fused = []
+        for run, truth in runs:
             plants = refuse(run, disagree_rule=rule)
             s = score(plants, truth)
             print(f"| {run} | {rule} | " + " | ".join(str(s[c]) for c in cols) + " |")
-            t = pd.read_csv(truth, dtype={"plant_id": str})
-            pooled_p.append(plants.assign(plant_id=f"{i}:" + plants["plant_id"]))
-            pooled_t.append(t.assign(plant_id=f"{i}:" + t["plant_id"]))
+            fused.append((plants, truth))
         if len(runs) > 1:
-            with tempfile.TemporaryDirectory() as tmp:
-                path = Path(tmp) / "truth.csv"
-                pd.concat(pooled_t).to_csv(path, index=False)
-                s = score(pd.concat(pooled_p), path)
+            s = score_pooled(fused)
             print(f"| all {len(runs)} runs | {rule} | " + " | ".join(str(s[c]) for c in cols) + " |")
     return 0
 

@@ -40,3 +40,20 @@ def test_crop_mix_takes_the_first_rows_of_each_set_with_paths_relative_to_the_mi
     bad = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "crop_mix.py"), str(out), f"{data}:99"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode != 0 and "fewer than 99" in bad.stderr
+
+
+def test_pooled_scores_of_one_run_twice_are_its_own_score(tmp_path):
+    from eval_field import score, score_pooled
+
+    data = generate_dataset(tmp_path / "d", n_plants=3, seed=7, image_scale=0.5, progress=False).parent
+    run_measure(data / "samples.csv", tmp_path / "m", masks="labels", progress=False)
+    plants = pd.read_csv(tmp_path / "m" / "plants.csv", dtype={"plant_id": str})
+    one = score(plants, data / "truth.csv")
+    two = score_pooled([(plants, data / "truth.csv"), (plants, data / "truth.csv")])
+    assert two["plants"] == 2 * one["plants"]
+    for k in ("diameter_mape", "thickness_mape", "diameter_coverage", "thickness_coverage"):
+        assert two[k] == one[k], k
+    assert two["diameter_off_15pct"] == 2 * one["diameter_off_15pct"]
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "pool_field.py"), str(tmp_path / "m"), str(data)],
+                         check=True, capture_output=True, text=True, timeout=120).stdout
+    assert '"diameter_mape": ' + str(one["diameter_mape"]) in out
