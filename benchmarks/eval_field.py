@@ -3,13 +3,16 @@
 Usage::
 
     .venv/bin/python benchmarks/eval_field.py DATA --out DIR [--masks model labels] [--targets top central]
-        [--threads 1] [--edge-weights PT] [--weights PT]
+        [--threads 1] [--edge-weights PT] [--weights PT] [--config YAML] [--samples CSV]
 
 For each mask source and (with model masks) each ``PredictConfig.target``, runs ``sunkit measure
 DATA/samples.csv --masks M [--target T] --out DIR/M_T`` and scores ``plants.csv`` against
 ``DATA/truth.csv``: diameter MAPE and R² over the plants with a diameter, thickness MAPE over the
 plants with a thickness, their coverage (share of plants), and the plants whose diameter is off by
 more than 15 % with no flag saying why. Writes ``DIR/summary.json`` and prints a markdown table.
+``--config`` passes ``MeasureConfig`` settings to ``sunkit measure``; ``--samples`` measures another
+manifest of the same plants (e.g. a ``sunkit segment`` folder's ``samples.csv`` with ``--masks
+labels``: the model's predicted polygons, as ``eval_segmentation.py`` measures them).
 """
 
 from __future__ import annotations
@@ -74,6 +77,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", default="1")
     p.add_argument("--edge-weights", default=None, help="single-task edge model (default: the shipped one)")
     p.add_argument("--weights", default=None, help="main model (default: the shipped one)")
+    p.add_argument("--config", type=Path, default=None, help="MeasureConfig settings (YAML/JSON) for sunkit measure")
+    p.add_argument("--samples", type=Path, default=None, help="manifest to measure (default: DATA/samples.csv)")
     ns = p.parse_args(argv)
     summary = {}
     for masks in ns.masks:
@@ -81,8 +86,10 @@ def main(argv: list[str] | None = None) -> int:
             name = f"{masks}_{target}" if masks == "model" else masks
             run = ns.out / name
             if not (run / "plants.csv").is_file():
-                cmd = [sys.executable, "-m", "sunkit.cli", "measure", str(ns.data / "samples.csv"), "--masks", masks,
+                samples = ns.samples if ns.samples is not None else ns.data / "samples.csv"
+                cmd = [sys.executable, "-m", "sunkit.cli", "measure", str(samples), "--masks", masks,
                        "--out", str(run), "--threads", ns.threads, "--no-report", "--quiet"]
+                cmd += ["--config", str(ns.config)] if ns.config is not None else []
                 if masks == "model":
                     cmd += ["--target", target] + (["--edge-weights", ns.edge_weights] if ns.edge_weights else [])
                     cmd += ["--weights", ns.weights] if ns.weights else []

@@ -76,6 +76,7 @@ FLAG_TEXT = {
     "implausible_thickness": "thickness outside the plausible range",
     "no_edge_visible": "no disc edge visible",
     "axis_from_band": "head axis found from the rim band alone",
+    "disc_axis_sparse": "head axis from the disc face's scattered depth (seen at grazing incidence)",
     "band_axis_inconsistent": "the band's radius disagrees with its silhouette",
     "band_radius_from_silhouette": "band radius taken from the silhouette",
     "thickness_withheld_few_band_points": "too few band points to fix the head axis",

@@ -62,6 +62,11 @@ class MeasureConfig:
         visible, else band), or the band's least-variance PCA axis (plain pipeline).
     min_disc_points_axis : int
         Disc-surface inlier points needed for ``auto`` to take the disc normal.
+    disc_axis_sparse : bool
+        When the side view's disc surface has fewer than ``min_disc_points_axis`` inlier points
+        (at grazing incidence its depth comes on scattered pixels, which the neighbourhood test of
+        the inliers drops), its normal is fitted to every pixel with depth of the eroded disc mask,
+        if there are that many (flag ``disc_axis_sparse``); else the axis comes from the band.
     min_band_points_axis : int
         Band depth points needed to find the head axis from the band alone (no disc surface
         visible); with fewer the thickness is withheld (NaN, flag
@@ -197,6 +202,7 @@ class MeasureConfig:
     envelope_tol_px: float = 1.0
     axis: str = "auto"
     min_disc_points_axis: int = 400
+    disc_axis_sparse: bool = False
     min_band_points_axis: int = 200
     min_curve_points: int = 5
     band_model: str = "cone"

@@ -17,13 +17,14 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import cv2
 import numpy as np
 
 from sunkit.cloud.cylinder import Cylinder, band_frame, fit_cylinder, search_band_axis
 from sunkit.cloud.fastnp import cross3, quantile
 from sunkit.cloud.height_surface import fit_height_surface
 from sunkit.cloud.pose import standardize_pose
-from sunkit.cloud.project import back_project, pixel_rays
+from sunkit.cloud.project import back_project, pixel_rays, valid_depth
 from sunkit.errors import MeasurementError
 from sunkit.measure.config import MeasureConfig
 from sunkit.measure.diameter import hull_diameter, plane_coordinates
@@ -293,6 +294,10 @@ def _disc_axis(run: ViewWindow, band_centroid: np.ndarray) -> np.ndarray | None:
         return None
     inl = run.inlier_pixels(S)
     need = cfg.min_disc_points_axis if cfg.axis == "auto" else cfg.min_points
+    if int(inl.sum()) < need and cfg.disc_axis_sparse:
+        inl = _sparse_disc_pixels(run, S)
+        if int(inl.sum()) >= need:
+            run.flag("disc_axis_sparse")
     if int(inl.sum()) < need:
         return None
     pts = back_project(run.depth, inl, run.intr)
@@ -305,6 +310,21 @@ def _disc_axis(run: ViewWindow, band_centroid: np.ndarray) -> np.ndarray | None:
     if np.dot(pts.mean(0) - band_centroid, n) < 0:
         n = -n
     return n
+
+
+def _sparse_disc_pixels(run: ViewWindow, mask: np.ndarray) -> np.ndarray:
+    """(h, w) bool: every pixel with depth in ``mask`` eroded by ``erode_px`` (no neighbourhood test).
+
+    Seen at grazing incidence, as in most side views, the disc face returns depth on scattered
+    pixels only, and :meth:`ViewWindow.inlier_pixels` (whose test needs a fully valid window)
+    keeps none of them; the robust plane fit copes with the flying pixels this lets in, and depth
+    noise along rays that graze a plane barely tilts it.
+    """
+    core = mask
+    if run.cfg.erode_px > 0:
+        kernel = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+        core = cv2.erode(mask.astype(np.uint8), kernel, iterations=int(run.cfg.erode_px)).astype(bool)
+    return core & valid_depth(run.depth)
 
 
 def _side_axis_candidates(pts: np.ndarray) -> list[np.ndarray]:
