@@ -101,9 +101,13 @@ def _mape(metrics_csv: Path) -> dict:
 def _measure_and_evaluate(samples_csv: Path, data: Path, out: Path, tag: str, workers: int, plant_ids) -> dict:
     from sunkit.batch import run_measure
     from sunkit.evaluation import evaluate_run
+    from sunkit.measure import MeasureConfig
 
     t0 = time.perf_counter()
-    views, plants = run_measure(samples_csv, out / f"measure_{tag}", masks="labels", workers=workers, progress=True)
+    # a model's predicted polygons are measured with the model's defaults, the label polygons with theirs
+    config = MeasureConfig.for_masks("labels" if tag == "oracle" else "model")
+    views, plants = run_measure(samples_csv, out / f"measure_{tag}", masks="labels", workers=workers, progress=True,
+                                config=config)
     res = {"measure_s": round(time.perf_counter() - t0, 1), "views": int(len(views)),
            "views_failed": int((views["status"] != "ok").sum()) if "status" in views else None}
     meas = data / "measurements.csv"

@@ -1,6 +1,7 @@
 """Coverage of the uncertainty budget's constants on a labelled synthetic set (the tuning study).
 
-Measures the set once from its label masks with every budget constant at 1 (``MeasureConfig.u_*``),
+Measures the set once from its label masks (their defaults, ``MeasureConfig.for_masks("labels")``)
+with every budget constant at 1 (``MeasureConfig.u_*``),
 reads each view's budget terms from ``OUT/geometry/<row>.json``, and, because each term is linear
 in its constant or in its square root, gives the share of plants whose truth lies within ±2u for
 any setting without measuring again. The fusion is sunkit's own (``fuse_plant``).
@@ -63,8 +64,8 @@ def coverage(views: list[tuple[dict, dict]], truth: pd.DataFrame, c: MeasureConf
 def _load(data: Path, out: Path, fuse: str, prefix: str) -> tuple[list, pd.DataFrame]:
     """Measure ``data`` at unit constants into ``out`` (resumable) and read its views' budget terms
     and truth, plant ids prefixed with ``prefix`` so that several sets can be pooled."""
-    run_measure(data / "samples.csv", out, masks="labels", fuse=fuse, config=MeasureConfig(**UNIT), progress=False,
-                resume=True)
+    config = MeasureConfig.for_masks("labels", **UNIT)
+    run_measure(data / "samples.csv", out, masks="labels", fuse=fuse, config=config, progress=False, resume=True)
     views = []
     for path in sorted((out / "geometry").glob("*.json"), key=lambda p: int(p.stem)):
         doc = json.loads(path.read_text())

@@ -137,7 +137,7 @@ def ensure_measurement(
         raise DataFileError(f"{samples_csv}: not found; get the dataset first (sunkit.datasets.ensure_dataset)")
     run_dir = Path(run_dir)
     wanted = {"masks": masks, "fuse": fuse, "polygons": False, "code_sha256": code_fingerprint(),
-              "measure_config": json.loads(json.dumps(dataclasses.asdict(MeasureConfig())))}
+              "measure_config": json.loads(json.dumps(dataclasses.asdict(MeasureConfig.for_masks(masks))))}
     if weights is not None:
         wanted["weights"] = str(weights)
     reused = _same_run(run_dir, samples_csv, wanted)

@@ -177,7 +177,7 @@ def test_run_measure_records_the_resolved_config(dataset, tmp_path):
     assert record["parameters"]["measure_config"] == config.to_dict()
     run_measure(dataset, tmp_path / "default", masks="labels", progress=False)
     record = json.loads((tmp_path / "default" / "provenance.json").read_text())
-    assert record["parameters"]["measure_config"] == MeasureConfig().to_dict()
+    assert record["parameters"]["measure_config"] == MeasureConfig.for_masks("labels").to_dict()
 
 
 def test_run_measure_progress_bar_on_stderr(dataset, tmp_path, capsys):

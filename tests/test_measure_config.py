@@ -19,3 +19,24 @@ def test_measure_config_yaml_round_trip(tmp_path):
 def test_measure_config_rejects_negative_min_curve_points():
     with pytest.raises(ValidationError, match="min_curve_points"):
         MeasureConfig(min_curve_points=-1)
+
+
+def test_for_masks_gives_each_mask_source_its_defaults(tmp_path):
+    from sunkit.measure.config import load_config
+
+    assert MeasureConfig.for_masks("model") == MeasureConfig()
+    labels = MeasureConfig.for_masks("labels")
+    assert labels.disc_axis_sparse and not MeasureConfig().disc_axis_sparse
+    assert MeasureConfig.for_masks("labels", erode_px=1).erode_px == 1
+    with pytest.raises(ValidationError, match="for_masks"):
+        MeasureConfig.for_masks("oracle")
+    path = tmp_path / "c.yaml"
+    path.write_text("erode_px: 1\ndiameter_range_mm: [40, 300]\n")
+    assert load_config(path, masks="labels") == MeasureConfig.for_masks("labels", erode_px=1,
+                                                                          diameter_range_mm=(40.0, 300.0))
+    assert load_config(path) == load_config(path, masks="model")
+    path.write_text("disc_axis_sparse: false\n")
+    assert not load_config(path, masks="labels").disc_axis_sparse
+    path.write_text("no_such_field: 1\n")
+    with pytest.raises(ValidationError, match="unknown key"):
+        load_config(path, masks="labels")

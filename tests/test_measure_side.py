@@ -80,3 +80,32 @@ def test_measure_thickness_reports_points_on_both_boundary_planes(monkeypatch):
     assert math.isnan(vm2.thickness_mm)
     assert "thickness_withheld_boundary_hidden" in vm2.flags
     assert vm2.diameter_mm == pytest.approx(vm.diameter_mm)
+
+
+def _scattered_disc_depth(share_lost: float = 0.6, seed: int = 3):
+    """The side head with ``share_lost`` of its disc-surface pixels' depth gone at random, as a disc
+    face seen at grazing incidence returns it."""
+    cap, masks = side_head(towards_deg=35)
+    depth = cap.depth.copy()
+    rows, cols = np.nonzero(masks[0] & ~masks[1] & (depth > 0))
+    drop = np.random.default_rng(seed).random(len(rows)) < share_lost
+    depth[rows[drop], cols[drop]] = 0
+    return type(cap)(cap.color, depth, cap.intrinsics, plant_id="t"), masks
+
+
+def test_disc_axis_sparse_takes_the_normal_from_scattered_disc_depth():
+    cap, masks = _scattered_disc_depth()
+    plain = measure_view(cap, masks, view="side")  # the inlier test keeps no scattered pixel
+    assert plain.axis_source == "band" and "axis_from_band" in plain.flags
+    sparse = measure_view(cap, masks, view="side", config=MeasureConfig(disc_axis_sparse=True))
+    assert sparse.status == "ok", sparse.error
+    assert sparse.axis_source == "disc" and "disc_axis_sparse" in sparse.flags
+    assert sparse.thickness_mm == pytest.approx(30.0, rel=0.05)
+    full = measure_view(*side_head(towards_deg=35), view="side", config=MeasureConfig(disc_axis_sparse=True))
+    assert "disc_axis_sparse" not in full.flags  # enough inliers: the usual disc normal
+
+
+def test_disc_axis_sparse_needs_enough_scattered_points():
+    cap, masks = _scattered_disc_depth(share_lost=0.999)
+    vm = measure_view(cap, masks, view="side", config=MeasureConfig(disc_axis_sparse=True))
+    assert "disc_axis_sparse" not in vm.flags and vm.axis_source == "band"

@@ -161,8 +161,9 @@ def run_measure(
     progress : bool, keyword-only
         Show a tqdm progress bar.
     config : MeasureConfig, keyword-only
-        Measurement configuration passed to :func:`sunkit.measure.measure_view` (default: its
-        defaults); recorded in the provenance and in each capture's fingerprint.
+        Measurement configuration passed to :func:`sunkit.measure.measure_view` (default: the
+        defaults of the mask source, ``MeasureConfig.for_masks(masks)``); recorded in the provenance
+        and in each capture's fingerprint.
     polygons : bool, keyword-only
         With ``masks="labels"``, pass the label polygons to ``measure_view`` as sub-pixel outlines
         (default False: masks only, the setting ``benchmarks/accuracy_measure.py`` reports by default).
@@ -214,7 +215,7 @@ def run_measure(
     except DataFileError as exc:
         raise ManifestError(str(exc)) from None
     weights_path = _model_weights(weights) if masks == "model" else None
-    cfg = config if config is not None else MeasureConfig()
+    cfg = config if config is not None else MeasureConfig.for_masks(masks)
     out = Path(out_dir)
     shard_dir = prepare_out_dir(out, resume=resume, outputs=_OUTPUTS)
 

@@ -35,7 +35,7 @@ def measure(
         "phenotyping rule) or max (harvester safety margin).")] = Fuse.front,
     config: Annotated[Path | None, typer.Option(
         "--config", help="Measurement settings: a YAML or JSON file of MeasureConfig fields (the ones not "
-        "given keep their defaults). Default: the defaults.")] = None,
+        "given keep the defaults of the mask source). Default: those defaults.")] = None,
     conf: Conf = None,
     zoom: Zoom = None,
     flip_tta: FlipTta = None,
@@ -71,7 +71,7 @@ def measure(
     views, plants = run_measure(
         samples_csv, out, masks=masks.value, weights=weights, fuse=fuse.value, workers=workers,
         scheduler=scheduler, resume=resume, progress=not quiet,
-        config=_measure_config(config),
+        config=_measure_config(config, masks.value),
         predict=predict_config(**seg) if masks.value == "model" else None, device=device, threads=threads,
         save_clouds=save_clouds,
     )
@@ -91,8 +91,9 @@ def measure(
         raise typer.Exit(1)
 
 
-def _measure_config(path: Path | None):
-    """The MeasureConfig of ``--config`` (None: the defaults), with one-line errors naming the file."""
+def _measure_config(path: Path | None, masks: str):
+    """The MeasureConfig of ``--config`` over the defaults of the mask source (None: those defaults),
+    with one-line errors naming the file."""
     if path is None:
         return None
     import yaml
@@ -103,7 +104,7 @@ def _measure_config(path: Path | None):
     if not path.is_file():
         raise DataFileError(f"{path}: measurement config file not found")
     try:
-        return load_config(path)
+        return load_config(path, masks=masks)
     except yaml.YAMLError as exc:
         raise DataFileError(f"{path}: not a YAML or JSON file ({str(exc).splitlines()[0]})") from None
 

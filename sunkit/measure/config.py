@@ -63,10 +63,12 @@ class MeasureConfig:
     min_disc_points_axis : int
         Disc-surface inlier points needed for ``auto`` to take the disc normal.
     disc_axis_sparse : bool
-        When the side view's disc surface has fewer than ``min_disc_points_axis`` inlier points
-        (at grazing incidence its depth comes on scattered pixels, which the neighbourhood test of
-        the inliers drops), its normal is fitted to every pixel with depth of the eroded disc mask,
-        if there are that many (flag ``disc_axis_sparse``); else the axis comes from the band.
+        When the side view's disc surface has fewer than ``min_disc_points_axis`` inlier points (at
+        grazing incidence its depth comes on scattered pixels, which the neighbourhood test of the
+        inliers drops), its normal is fitted to every pixel with depth of the eroded disc mask, if
+        there are that many (flag ``disc_axis_sparse``); else the axis comes from the band. Off in
+        the class defaults (a model's side-view disc mask is too loose for it), on in those of
+        label masks (:meth:`for_masks`).
     min_band_points_axis : int
         Band depth points needed to find the head axis from the band alone (no disc surface
         visible); with fewer the thickness is withheld (NaN, flag
@@ -299,15 +301,40 @@ class MeasureConfig:
         """A copy with some fields changed."""
         return replace(self, **changes)
 
+    @classmethod
+    def for_masks(cls, masks: str, **changes: Any) -> MeasureConfig:
+        """The defaults for one mask source, with ``changes`` applied.
 
-def load_config(path: str | Path) -> MeasureConfig:
-    """Read a MeasureConfig from YAML (missing keys take their defaults)."""
+        Parameters
+        ----------
+        masks : {"labels", "model"}
+            Label masks (annotations: the outlines are where they are drawn) turn on
+            ``disc_axis_sparse``; a model's masks keep the class defaults (its side-view disc
+            mask is too loose for a normal from scattered depth; ``benchmarks/measurement.md``).
+        **changes
+            Fields to set on top.
+        """
+        if masks not in _MASK_DEFAULTS:
+            raise ValidationError(f"MeasureConfig.for_masks: expected one of {sorted(_MASK_DEFAULTS)}, got {masks!r}")
+        return cls(**{**_MASK_DEFAULTS[masks], **changes})
+
+
+_MASK_DEFAULTS: dict[str, dict[str, Any]] = {"labels": {"disc_axis_sparse": True}, "model": {}}
+"""What :meth:`MeasureConfig.for_masks` changes from the class defaults, per mask source."""
+
+
+def load_config(path: str | Path, masks: str | None = None) -> MeasureConfig:
+    """Read a MeasureConfig from YAML; missing keys take the defaults (of ``masks``'s source when
+    given, :meth:`MeasureConfig.for_masks`)."""
     import yaml
 
     raw = yaml.safe_load(Path(path).read_text()) or {}
     if not isinstance(raw, dict):
         raise ValidationError(f"{path}: expected a YAML mapping of MeasureConfig fields")
-    return MeasureConfig.from_dict(raw)
+    if masks is None:
+        return MeasureConfig.from_dict(raw)
+    MeasureConfig.from_dict(raw)  # the same errors for unknown keys and bad values
+    return MeasureConfig.for_masks(masks, **{k: (tuple(v) if isinstance(v, list) else v) for k, v in raw.items()})
 
 
 def save_config(path: str | Path, config: MeasureConfig) -> None:
