@@ -149,8 +149,11 @@ ABLATION = [
     ("+ disc-surface normal as axis when visible (auto)", dict(side_diameter_method="radius")),
     ("+ side diameter from the silhouette angle", dict(band_radius_refit_ratio=1.5, min_curve_points=0)),
     ("+ silhouette-radius refit from 1.2x, kept when its outline is more planar", dict(min_curve_points=0)),
-    ("+ thickness withheld when a boundary curve is hidden (defaults)", dict()),
+    ("+ thickness withheld when a boundary curve is hidden (class defaults)", dict()),
+    ("+ disc normal from the scattered depth of a grazing disc (label-mask defaults)", dict(disc_axis_sparse=True)),
 ]
+"""Each row's MeasureConfig: the class defaults with the row's changes (``None``: the plain pipeline);
+the last row is ``MeasureConfig.for_masks("labels")``, what the main run measures with."""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -165,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     samples, truth = load_samples(args.folder, args.limit)
     overrides = json.loads(args.config) if args.config else {}
-    cfg = MeasureConfig(**overrides)
+    cfg = MeasureConfig.for_masks("labels", **overrides)
     views, plants, dt = run(samples, truth, config=cfg, polygons=args.polygons, fuse=args.fuse)
     rows = interval_table("diameter", plants.diameter_mm_true.to_numpy(), plants.diameter_mm.to_numpy(),
                           DIAMETER_EDGES)

@@ -34,3 +34,13 @@ def test_the_central_head_is_measured_not_the_neighbour(field_plant):
     assert central.status == "ok" and central.n_heads >= 2 and top.n_heads == central.n_heads
     assert abs(central.diameter_mm / true_d - 1) < 0.03
     assert abs(top.diameter_mm / true_d - 1) > 0.15  # the neighbour's head, or both merged
+
+
+@pytest.mark.parametrize("settings", [dict(centre_look=True), dict(join_same_head=True),
+                                      dict(centre_look=True, join_same_head=True)])
+def test_the_centre_look_and_the_own_head_zoom_measure_the_central_head(field_plant, settings):
+    out, row, true_d = field_plant
+    vm = measure_capture(out / row["color"], out / row["depth"], out / row["intrinsics"], plant_id=row["plant_id"],
+                         view="front", masks="model", predict=PredictConfig(target="central", **settings))
+    assert vm.status == "ok" and vm.n_heads >= 2
+    assert abs(vm.diameter_mm / true_d - 1) < 0.03

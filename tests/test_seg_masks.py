@@ -86,3 +86,13 @@ def test_paste_moves_a_crop_result_into_the_image_and_cuts_the_outside():
     # the second detection lands at x 25..35, y 50..60: outside a 50-row image, so it is dropped
     assert out.classes.tolist() == [0] and out.scores.tolist() == [0.9]
     np.testing.assert_allclose(out.boxes, [[0, 20, 5, 30]])
+
+
+def test_inside_crop_drops_boxes_a_crop_border_cuts_inside_the_image():
+    from sunkit.seg.masks import inside_crop
+
+    boxes = np.array([[10, 10, 50, 50], [0, 10, 40, 40], [10, 10, 100, 40], [5, 5, 99.5, 90]], float)
+    # a 100 px crop at (50, 20) in a 300 x 200 image: every border lies inside the image
+    assert inside_crop(boxes, 100, (50, 20), (200, 300)).tolist() == [True, False, False, False]
+    # at the image's top-left corner its left and top borders are the image's own
+    assert inside_crop(boxes, 100, (0, 0), (200, 300)).tolist() == [True, True, False, False]

@@ -76,3 +76,17 @@ def test_with_classes_from_takes_one_class_from_another_result():
     none = main.with_classes_from(SegResult.from_detections(inst[:0], boxes[:0], scores[:0], classes[:0], 2,
                                                             "best"), [1])
     assert not none.masks[1].any() and none.classes.tolist() == [0, 0]
+
+
+def test_subset_and_joined_keep_detections_sorted_and_rebuild_class_masks():
+    inst = np.zeros((3, 8, 8), bool)
+    inst[0, :2], inst[1, 2:4], inst[2, 4:6] = True, True, True
+    a = SegResult.from_detections(inst[:2], np.array([[0, 0, 8, 2], [0, 2, 8, 4]], float), np.array([0.9, 0.5]),
+                                  np.array([0, 1]), 2, "best")
+    b = SegResult.from_detections(inst[2:], np.array([[0, 4, 8, 6]], float), np.array([0.7]), np.array([0]), 2,
+                                  "best")
+    j = a.joined(b)
+    assert j.scores.tolist() == [0.9, 0.7, 0.5] and j.classes.tolist() == [0, 0, 1]
+    assert (j.masks[0] == inst[0]).all() and (j.masks[1] == inst[1]).all()
+    s = j.subset(np.array([False, True, True]))
+    assert s.scores.tolist() == [0.7, 0.5] and (s.masks[0] == inst[2]).all()

@@ -125,3 +125,20 @@ def test_two_pieces_of_one_band_are_one_head():
     res, depth = _scene([], [(100, 100, 150, 130, 820.0, 0.6), (160, 100, 215, 130, 740.0, 0.5)])
     choice = choose_head(res, depth, FX, FY, CX, CY)
     assert choice.n_heads == 1 and choice.index == 0
+
+
+def test_the_zoom_box_spans_the_targets_own_detections_not_a_neighbours():
+    heads = [(130, 80, 190, 140, 900.0, 0.9),  # the target, on the axis
+             (200, 90, 250, 150, 1400.0, 0.85)]  # a neighbour behind it, to the right
+    edges = [(195, 130, 260, 160, 1400.0, 0.95),  # the neighbour's band, meeting the target's grown box
+             (128, 138, 192, 150, 900.0, 0.3)]  # the target's own band, under its disc
+    res, depth = _scene(heads, edges)
+    choice = choose_head(res, depth, FX, FY, CX, CY)
+    assert res.boxes[choice.index].tolist() == [130, 80, 190, 140]
+    own = [res.boxes[i].tolist() for i in choice.members]
+    assert own == [[130, 80, 190, 140], [128, 138, 192, 150]]
+    assert choice.zoom_box(res).tolist() == [128, 80, 192, 150]
+    # the box the zoom crop used to take joins the neighbour's better-scoring band
+    assert res.head_box(index=choice.index).tolist() == [130, 80, 260, 160]
+    none, depth = _scene([(0, 0, 300, 240, 2500.0, 0.9)])
+    assert choose_head(none, depth, FX, FY, CX, CY).zoom_box(none) is None

@@ -176,7 +176,7 @@ def _model_masks(predictor: Any, capture: Capture, view: str) -> tuple[np.ndarra
         return np.asarray(predictor.predict(capture.color, view=view, **extra).masks), None
     from sunkit.seg.target import TargetRule, choose_head, distinct_heads, select_target_instances
 
-    rule = TargetRule(conf=cfg.conf)
+    rule = TargetRule(conf=cfg.conf, join_same_head=cfg.join_same_head)
     depth_mm = capture.depth_mm()
     central = cfg.target == "central"
     pinhole = (capture.intrinsics.fx, capture.intrinsics.fy, capture.intrinsics.cx, capture.intrinsics.cy)
@@ -187,6 +187,8 @@ def _model_masks(predictor: Any, capture: Capture, view: str) -> tuple[np.ndarra
             seen.append(len(distinct_heads(first, depth_mm, pinhole, rule)))
             return None
         seen.append(choose_head(first, depth_mm, *pinhole, rule))
+        if rule.join_same_head and seen[-1].index is not None:
+            return seen[-1].zoom_box(first)
         return seen[-1].index
 
     extra = {"depth_mm": depth_mm} if getattr(predictor, "needs_depth", False) else {}

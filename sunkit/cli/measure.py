@@ -11,10 +11,12 @@ from sunkit.batch import DEFAULT_MASKS
 from sunkit.cli.app import Fuse, MaskSource, Quiet, app, guarded
 from sunkit.cli.seg_options import (
     Backend,
+    CentreLook,
     Conf,
     Device,
     EdgeWeights,
     FlipTta,
+    JoinSameHead,
     MaskThreshold,
     Refiner,
     Target,
@@ -44,6 +46,8 @@ def measure(
     edge_weights: EdgeWeights = None,
     backend: Backend = None,
     target: Target = None,
+    centre_look: CentreLook = None,
+    join_same_head: JoinSameHead = None,
     device: Device = "cpu",
     workers: Annotated[int, typer.Option("--workers", min=1, help="Parallel worker processes (Dask). Default: 1, "
                                          "one process running the pipelined chain.")] = 1,
@@ -64,7 +68,8 @@ def measure(
     from sunkit.batch import run_measure
 
     seg = {"conf": conf, "zoom": zoom, "flip_tta": flip_tta, "mask_threshold": mask_threshold,
-           "refiner": refiner, "edge_weights": edge_weights, "backend": backend, "target": target}
+           "refiner": refiner, "edge_weights": edge_weights, "backend": backend, "target": target,
+           "centre_look": centre_look, "join_same_head": join_same_head}
     given = [f"--{k.replace('_', '-')}" for k, v in seg.items() if v is not None]
     if masks.value != "model" and (given or weights is not None):
         raise typer.BadParameter(f"{', '.join(given or ['--weights'])}: segmentation options need --masks model")

@@ -13,7 +13,8 @@ import typer
 from sunkit.seg.predict_config import BACKENDS, TARGETS, PredictConfig
 
 __all__ = [
-    "Backend", "Conf", "Device", "EdgeWeights", "FlipTta", "MaskThreshold", "Refiner", "Target", "Zoom", "predict_config",
+    "Backend", "CentreLook", "Conf", "Device", "EdgeWeights", "FlipTta", "JoinSameHead", "MaskThreshold", "Refiner",
+    "Target", "Zoom", "predict_config",
 ]
 
 _D = PredictConfig()
@@ -42,6 +43,13 @@ Target = Annotated[str | None, typer.Option(
     "--target", help=f"Which head to measure when the image shows several: {' or '.join(TARGETS)} (top: the "
     "top-scoring detection; central: the head nearest the optical axis and the camera, of plausible size, "
     f"with the disc edge at its depth). Default: {_D.target}.")]
+CentreLook = Annotated[bool | None, typer.Option(
+    "--centre-look/--no-centre-look", help="With --target central, also look for the target in the middle of "
+    "the image at twice the first pass's scale (a small or distant head). Default: "
+    f"{'on' if _D.centre_look else 'off'}.")]
+JoinSameHead = Annotated[bool | None, typer.Option(
+    "--join-same-head/--no-join-same-head", help="With --target central, zoom on the target's own detections "
+    f"(its disc and band) only. Default: {'on' if _D.join_same_head else 'off'}.")]
 Device = Annotated[str, typer.Option(
     "--device", help="Torch device of the model (cpu, cuda, cuda:1; the onnx backend runs on the CPU only). "
     "Default: cpu.")]
@@ -50,7 +58,8 @@ Device = Annotated[str, typer.Option(
 def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_tta: bool | None = None,
                    mask_threshold: list[float] | None = None, refiner: str | None = None,
                    edge_weights: str | None = None, backend: str | None = None,
-                   target: str | None = None) -> PredictConfig:
+                   target: str | None = None, centre_look: bool | None = None,
+                   join_same_head: bool | None = None) -> PredictConfig:
     """The :class:`PredictConfig` of the options given (None: the default); ``'none'`` switches the
     refiner or the edge model off.
 
@@ -61,7 +70,8 @@ def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_
     """
     options = {"conf": conf, "zoom": zoom, "flip_tta": flip_tta,
                "mask_threshold": tuple(mask_threshold) if mask_threshold else None, "refiner": refiner,
-               "edge_weights": edge_weights, "backend": backend, "target": target}
+               "edge_weights": edge_weights, "backend": backend, "target": target, "centre_look": centre_look,
+               "join_same_head": join_same_head}
     config = PredictConfig(**{k: v for k, v in options.items() if v is not None})
     if refiner is not None and refiner.lower() == "none":
         config = config.replace(refiner=None)

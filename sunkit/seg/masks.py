@@ -347,3 +347,30 @@ def paste_result(res: SegResult, origin: tuple[int, int], shape: tuple[int, int]
     boxes = np.clip(boxes, 0, [w0, h0, w0, h0])
     return SegResult(place(res.masks), boxes, res.scores[keep], res.classes[keep], inst[keep], res.merge)
 
+
+def inside_crop(boxes: np.ndarray, side_px: int, origin: tuple[int, int], shape: tuple[int, int],
+                margin_px: float = 2.0) -> np.ndarray:
+    """(N,) bool: boxes (crop pixels) that no border of the crop cuts, a border on the image's own
+    edge excepted (there the whole image's pass is cut the same way).
+
+    Parameters
+    ----------
+    boxes : (N, 4) float
+        ``x1, y1, x2, y2`` in crop pixels.
+    side_px : int
+        The square crop's side (px).
+    origin : (int, int)
+        Image pixel ``(x0, y0)`` of the crop's top-left pixel.
+    shape : (int, int)
+        Image size ``(H, W)``.
+    margin_px : float
+        A box edge this close to a crop border counts as cut by it.
+    """
+    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    x0, y0 = origin
+    h0, w0 = shape
+    lo_x, lo_y = (margin_px if x0 > 0 else -np.inf), (margin_px if y0 > 0 else -np.inf)
+    hi_x = side_px - margin_px if x0 + side_px < w0 else np.inf
+    hi_y = side_px - margin_px if y0 + side_px < h0 else np.inf
+    return (b[:, 0] > lo_x) & (b[:, 1] > lo_y) & (b[:, 2] < hi_x) & (b[:, 3] < hi_y)
+

@@ -57,7 +57,7 @@ from sunkit.errors import ModelError, ValidationError
 from sunkit.provenance import hash_file
 from sunkit.seg.depth_channel import pad_values, with_depth
 from sunkit.seg.letterbox import crop_square, letterbox, scale_boxes
-from sunkit.seg.masks import paste_result, soft_masks_in_boxes
+from sunkit.seg.masks import inside_crop, paste_result, soft_masks_in_boxes
 from sunkit.seg.nms import non_max_suppression
 from sunkit.seg.predict_config import PredictConfig
 from sunkit.seg.result import CropPrediction, Refiner, SegResult, SoftMask, SoftPass, SoftResult
@@ -170,8 +170,9 @@ class Predictor:
             measurement reads the disc surface only).
         choose : callable, keyword-only
             ``first-pass result -> detection index`` of the head to zoom on (the target among several
-            heads, e.g. :func:`sunkit.seg.target.choose_head` with the capture's depth); None or a
-            None index: the top detection. Only with zoom.
+            heads, e.g. :func:`sunkit.seg.target.choose_head` with the capture's depth), or the head's
+            ``(4,)`` box (xyxy px, :meth:`sunkit.seg.target.HeadChoice.zoom_box`); None or a None
+            index: the top detection. Only with zoom.
         depth_mm : (H, W) float, keyword-only
             The capture's depth in mm (0 = none), aligned with ``color``; needed only when
             :attr:`needs_depth` (and then cut with the zoom crop for the edge model).
@@ -193,7 +194,13 @@ class Predictor:
         if not cfg.zoom:
             return self._segment(color if self.in_channels == 3 else with_depth(color, depth_mm))
         first = self._run(color, conf=min(cfg.zoom_conf, cfg.conf)).result
-        window = self.zoom_window(first, index=None if choose is None else choose(first))
+        if choose is not None and cfg.centre_look and cfg.target == "central":
+            first = first.joined(self._centre_look(color))
+        chosen = None if choose is None else choose(first)
+        if isinstance(chosen, np.ndarray):
+            window = self.zoom_window(first, box=chosen)
+        else:
+            window = self.zoom_window(first, index=chosen)
         if window is not None:
             crop, origin = crop_square(color, *window)
             if self.refiner is None:
@@ -225,10 +232,21 @@ class Predictor:
         soft = self._segment_soft(crop)
         return CropPrediction(crop, origin, soft.result, soft.probs)
 
-    def zoom_window(self, first: SegResult, *, index: int | None = None) -> tuple[tuple[float, float], float] | None:
+    def _centre_look(self, color: np.ndarray) -> SegResult:
+        """The first pass over the image's middle at twice its scale (``PredictConfig.centre_look``): a
+        square crop of half the image's long side around its centre; the detections no crop border
+        cuts, in image pixels."""
+        h, w = color.shape[:2]
+        crop, origin = crop_square(color, (w / 2, h / 2), max(h, w) / 2)
+        res = self._run(crop, conf=min(self.config.zoom_conf, self.config.conf)).result
+        return paste_result(res.subset(inside_crop(res.boxes, crop.shape[0], origin, (h, w))), origin, (h, w))
+
+    def zoom_window(self, first: SegResult, *, index: int | None = None,
+                    box: np.ndarray | None = None) -> tuple[tuple[float, float], float] | None:
         """Centre ``(x, y)`` and side (px) of the second-pass crop for a first-pass result (around its
-        detection ``index``, default the top one); None when the first pass found nothing."""
-        box = first.head_box(index=index)
+        detection ``index``, default the top one, or around ``box``, xyxy px); None when the first
+        pass found nothing."""
+        box = first.head_box(index=index) if box is None else np.asarray(box, dtype=np.float64)
         if box is None:
             return None
         side = max(box[2] - box[0], box[3] - box[1]) * self.config.zoom_margin

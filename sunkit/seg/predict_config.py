@@ -103,6 +103,16 @@ class PredictConfig:
         ``central`` needs the capture's depth, so it applies where sunkit measures captures
         (:func:`sunkit.batch.capture.measure_capture`); :meth:`Predictor.predict` alone zooms on
         the top detection. Chosen on field and default tuning sets (``benchmarks/field.md``).
+    centre_look : bool
+        With a target choice (``central`` where sunkit measures captures), the first pass also
+        runs on a square crop of half the image's long side around its centre, at twice the first
+        pass's scale, and its detections join the candidate heads: a small or distant target that
+        the whole image shows too coarsely (a capture is aimed at its plant). One more forward per
+        capture (``benchmarks/field.md``, "A second look at the middle of the image").
+    join_same_head : bool
+        With the ``central`` target, the zoom crop spans the target's own first-pass detections
+        (``sunkit.seg.target.TargetRule.join_same_head``) rather than its box joined with the best
+        detection of each other class that meets it.
     """
 
     imgsz: int | None = None
@@ -125,6 +135,8 @@ class PredictConfig:
     edge_weights: str | None = "auto"
     backend: str = "onnx"
     target: str = "central"
+    centre_look: bool = False
+    join_same_head: bool = False
 
     def __post_init__(self) -> None:
         def put(name: str, value) -> None:  # normalise a field of the frozen instance
@@ -158,6 +170,8 @@ class PredictConfig:
         put("zoom_margin", float(self.zoom_margin))
         put("zoom_conf", float(self.zoom_conf))
         put("flip_tta", bool(self.flip_tta))
+        put("centre_look", bool(self.centre_look))
+        put("join_same_head", bool(self.join_same_head))
         thr = np.asarray(self.mask_threshold, dtype=np.float64)
         if thr.ndim == 0 or thr.shape == (1,):  # one threshold for every class
             thr = np.full(self.num_classes, thr.reshape(-1)[0])

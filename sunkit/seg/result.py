@@ -130,6 +130,22 @@ class SegResult:
         labels = np.concatenate([self.classes[keep], other.classes[take]])[order]
         return SegResult.from_detections(inst, boxes, scores[order], labels, self.masks.shape[0], self.merge)
 
+    def subset(self, keep: np.ndarray) -> SegResult:
+        """The detections where ``keep`` ((N,) bool) is true, class masks rebuilt by ``merge``."""
+        keep = np.asarray(keep, dtype=bool)
+        return SegResult.from_detections(self.instance_masks[keep], self.boxes[keep], self.scores[keep],
+                                         self.classes[keep], self.masks.shape[0], self.merge)
+
+    def joined(self, other: SegResult) -> SegResult:
+        """Every detection of this result and of ``other`` (the same image, e.g. another pass over part
+        of it), re-sorted by score, class masks rebuilt by this result's ``merge``."""
+        scores = np.concatenate([self.scores, other.scores])
+        order = np.argsort(-scores, kind="stable")
+        inst = np.concatenate([self.instance_masks, other.instance_masks])[order]
+        boxes = np.concatenate([self.boxes, other.boxes])[order]
+        labels = np.concatenate([self.classes, other.classes])[order]
+        return SegResult.from_detections(inst, boxes, scores[order], labels, self.masks.shape[0], self.merge)
+
     def head_box(self, *, grow: float = 0.25, index: int | None = None) -> np.ndarray | None:
         """Box of the head in a first-pass result: the top detection joined with the best detection of
         each other class whose box meets it (grown by ``grow`` of its size on each side).

@@ -72,6 +72,10 @@ class TargetRule:
         A head whose box centre lies further than this off the optical axis (degrees) is not the
         plant measured (a capture is aimed at its plant); when every head of plausible size is
         further off, the target is not in view and the capture fails.
+    join_same_head : bool
+        The zoom crop spans the target's own detections (:attr:`HeadChoice.members`) rather than
+        its box joined with the best detection of each other class that meets it
+        (:meth:`SegResult.head_box`, which can be a neighbour's).
     """
 
     conf: float = 0.25
@@ -82,6 +86,7 @@ class TargetRule:
     indistinct_deg: float = 1.0
     same_head_mm: float = 80.0
     max_off_axis_deg: float = 20.0
+    join_same_head: bool = False
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.conf <= 1.0:
@@ -121,6 +126,8 @@ class HeadChoice:
         The target's median depth (mm; nan without a target).
     intrinsics : (fx, fy, cx, cy) or None
         The pinhole intrinsics the choice used (px).
+    members : tuple of int
+        The first-pass detections merged into the target as one head (its own index first).
     costs : dict
         Per candidate index, its ``off_axis_deg``, ``depth_mm``, ``width_mm``, ``cost`` (nan when
         implausible) and ``centre_mm`` (its box centre back-projected at its depth, camera frame).
@@ -135,6 +142,16 @@ class HeadChoice:
     depth_mm: float = float("nan")
     costs: dict = field(default_factory=dict, repr=False)
     intrinsics: tuple[float, float, float, float] | None = field(default=None, repr=False)
+    members: tuple[int, ...] = ()
+
+    def zoom_box(self, first: SegResult) -> np.ndarray | None:
+        """The box (xyxy px) around the target's own first-pass detections (:attr:`members`: the
+        detections :func:`distinct_heads` merged into it, its disc and its band); None without a
+        target."""
+        if self.index is None:
+            return None
+        b = first.boxes[list(self.members or (self.index,))]
+        return np.array([b[:, 0].min(), b[:, 1].min(), b[:, 2].max(), b[:, 3].max()], dtype=np.float64)
 
 
 def _median_depth(depth_mm: np.ndarray, mask: np.ndarray, box: np.ndarray | None = None) -> float:
@@ -203,14 +220,21 @@ def distinct_heads(first: SegResult, depth_mm: np.ndarray, intrinsics: tuple[flo
 def _heads_with_depth(first: SegResult, depth_mm: np.ndarray, intrinsics: tuple[float, float, float, float],
                       rule: TargetRule) -> list[tuple[int, float]]:
     """:func:`distinct_heads` with each head's median depth (mm, NaN without depth)."""
+    return [(i, z) for i, z, _ in _head_groups(first, depth_mm, intrinsics, rule)]
+
+
+def _head_groups(first: SegResult, depth_mm: np.ndarray, intrinsics: tuple[float, float, float, float],
+                 rule: TargetRule) -> list[tuple[int, float, list[int]]]:
+    """:func:`_heads_with_depth` with the detections merged into each head (its own index first)."""
     fx = intrinsics[0]
     kept: list[tuple[int, float]] = []
+    members: list[list[int]] = []
     for i in np.flatnonzero(np.isin(first.classes, (SURFACE, EDGE)) & (first.scores > rule.conf)):
         i = int(i)
         b = first.boxes[i]
         z = _median_depth(depth_mm, first.instance_masks[i], b)
         same = False
-        for k, zk in kept:
+        for n, (k, zk) in enumerate(kept):
             bk = first.boxes[k]
             both_discs = first.classes[k] == first.classes[i] == SURFACE
             if both_discs or not (math.isfinite(z) and math.isfinite(zk)):
@@ -223,10 +247,12 @@ def _heads_with_depth(first: SegResult, depth_mm: np.ndarray, intrinsics: tuple[
                     width = max(width, union * (z + zk) / 2 / fx)
                 same = float(np.linalg.norm(_centre_mm(b, z, intrinsics) - _centre_mm(bk, zk, intrinsics))) < 0.75 * width
             if same:
+                members[n].append(i)
                 break
         if not same:
             kept.append((i, z))
-    return kept
+            members.append([i])
+    return [(i, z, m) for (i, z), m in zip(kept, members, strict=True)]
 
 
 def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx: float, cy: float,
@@ -256,7 +282,8 @@ def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx
         axis: the target is not in view.
     """
     rule = TargetRule() if rule is None else rule
-    heads = _heads_with_depth(first, depth_mm, (fx, fy, cx, cy), rule)
+    groups = _head_groups(first, depth_mm, (fx, fy, cx, cy), rule)
+    heads = [(i, z) for i, z, _ in groups]
     costs: dict[int, dict[str, float]] = {}
     for i, z in heads:
         x1, y1, x2, y2 = (float(v) for v in first.boxes[i])
@@ -282,8 +309,10 @@ def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx
         raise MeasurementError(
             f"target head cannot be told apart: {len(plausible)} heads of plausible size, the two most "
             f"central within {margin:.1f} deg of each other (indistinct below {rule.indistinct_deg} deg)")
+    own = next(m for i, _, m in groups if i == best)
     return HeadChoice(best, len(heads), len(plausible), margin < rule.ambiguous_deg, float(margin),
-                      first.boxes[best].astype(np.float64), costs[best]["depth_mm"], costs, (fx, fy, cx, cy))
+                      first.boxes[best].astype(np.float64), costs[best]["depth_mm"], costs, (fx, fy, cx, cy),
+                      tuple(own))
 
 
 def _overlap(a: np.ndarray, b: np.ndarray) -> float:
