@@ -3,7 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/eval_field.py DATA --out DIR [--masks model labels] [--targets top central]
-        [--threads 1] [--edge-weights PT] [--weights PT] [--config YAML] [--samples CSV] [--centre-look] [--join-same-head]
+        [--threads 1] [--edge-weights PT] [--weights PT] [--config YAML] [--samples CSV] [--[no-]centre-look] [--[no-]join-same-head]
 
 For each mask source and (with model masks) each ``PredictConfig.target``, runs ``sunkit measure
 DATA/samples.csv --masks M [--target T] --out DIR/M_T`` and scores ``plants.csv`` against
@@ -79,8 +79,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--weights", default=None, help="main model (default: the shipped one)")
     p.add_argument("--config", type=Path, default=None, help="MeasureConfig settings (YAML/JSON) for sunkit measure")
     p.add_argument("--samples", type=Path, default=None, help="manifest to measure (default: DATA/samples.csv)")
-    p.add_argument("--centre-look", action="store_true", help="PredictConfig.centre_look (model masks)")
-    p.add_argument("--join-same-head", action="store_true", help="PredictConfig.join_same_head (model masks)")
+    p.add_argument("--centre-look", action=argparse.BooleanOptionalAction, default=None,
+                   help="PredictConfig.centre_look (model masks; default: the predictor's)")
+    p.add_argument("--join-same-head", action=argparse.BooleanOptionalAction, default=None,
+                   help="PredictConfig.join_same_head (model masks; default: the predictor's)")
     ns = p.parse_args(argv)
     summary = {}
     for masks in ns.masks:
@@ -95,8 +97,8 @@ def main(argv: list[str] | None = None) -> int:
                 if masks == "model":
                     cmd += ["--target", target] + (["--edge-weights", ns.edge_weights] if ns.edge_weights else [])
                     cmd += ["--weights", ns.weights] if ns.weights else []
-                    cmd += ["--centre-look"] if ns.centre_look else []
-                    cmd += ["--join-same-head"] if ns.join_same_head else []
+                    for flag, on in (("centre-look", ns.centre_look), ("join-same-head", ns.join_same_head)):
+                        cmd += [] if on is None else [f"--{flag}" if on else f"--no-{flag}"]
                 subprocess.run(cmd, check=False, cwd=ROOT)
             summary[name] = score(run / "plants.csv", ns.data / "truth.csv")
     ns.out.mkdir(parents=True, exist_ok=True)

@@ -153,7 +153,7 @@ class ViewMeasurement:
     flags : str
         ``;``-joined quality flags (``too_few_points``, ``low_depth_fill``, ``mask_touches_border``,
         ``implausible_diameter``, ``implausible_thickness``, ``no_edge_visible``,
-        ``axis_from_band``, ``band_axis_inconsistent``, ``band_radius_from_silhouette``,
+        ``axis_from_band``, ``disc_axis_sparse``, ``band_axis_inconsistent``, ``band_radius_from_silhouette``,
         ``thickness_withheld_few_band_points``, ``thickness_withheld_boundary_hidden``,
         ``outline_occluded``, ``outline_circle_fit``, ``mask_depth_split``, ...; the full list with
         their meaning: ``sunkit.report.FLAG_TEXT``); empty when none.

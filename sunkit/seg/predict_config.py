@@ -135,8 +135,8 @@ class PredictConfig:
     edge_weights: str | None = "auto"
     backend: str = "onnx"
     target: str = "central"
-    centre_look: bool = False
-    join_same_head: bool = False
+    centre_look: bool = True
+    join_same_head: bool = True
 
     def __post_init__(self) -> None:
         def put(name: str, value) -> None:  # normalise a field of the frozen instance

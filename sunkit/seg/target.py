@@ -86,7 +86,7 @@ class TargetRule:
     indistinct_deg: float = 1.0
     same_head_mm: float = 80.0
     max_off_axis_deg: float = 20.0
-    join_same_head: bool = False
+    join_same_head: bool = True
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.conf <= 1.0:
