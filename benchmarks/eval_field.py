@@ -3,7 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/eval_field.py DATA --out DIR [--masks model labels] [--targets top central]
-        [--threads 1] [--edge-weights PT] [--weights PT] [--config YAML] [--samples CSV] [--[no-]centre-look] [--[no-]join-same-head]
+        [--threads 1] [--edge-weights PT] [--weights PT] [--config YAML] [--samples CSV] [--[no-]centre-look] [--centre-look-deg DEG] [--[no-]join-same-head]
 
 For each mask source and (with model masks) each ``PredictConfig.target``, runs ``sunkit measure
 DATA/samples.csv --masks M [--target T] --out DIR/M_T`` and scores ``plants.csv`` against
@@ -81,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--samples", type=Path, default=None, help="manifest to measure (default: DATA/samples.csv)")
     p.add_argument("--centre-look", action=argparse.BooleanOptionalAction, default=None,
                    help="PredictConfig.centre_look (model masks; default: the predictor's)")
+    p.add_argument("--centre-look-deg", type=float, default=None,
+                   help="PredictConfig.centre_look_deg (model masks; default: the predictor's)")
     p.add_argument("--join-same-head", action=argparse.BooleanOptionalAction, default=None,
                    help="PredictConfig.join_same_head (model masks; default: the predictor's)")
     ns = p.parse_args(argv)
@@ -99,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
                     cmd += ["--weights", ns.weights] if ns.weights else []
                     for flag, on in (("centre-look", ns.centre_look), ("join-same-head", ns.join_same_head)):
                         cmd += [] if on is None else [f"--{flag}" if on else f"--no-{flag}"]
+                    cmd += [] if ns.centre_look_deg is None else ["--centre-look-deg", str(ns.centre_look_deg)]
                 subprocess.run(cmd, check=False, cwd=ROOT)
             summary[name] = score(run / "plants.csv", ns.data / "truth.csv")
     ns.out.mkdir(parents=True, exist_ok=True)

@@ -181,12 +181,12 @@ def test_predictor_config_records_what_it_runs_with():
     assert pred.config.imgsz == 640 and pred.config.zoom is False and pred.config.refiner is None
 
 
-def test_centre_look_adds_the_middle_of_the_image_at_twice_the_scale(monkeypatch):
+def test_centre_look_pass_is_the_middle_of_the_image_at_twice_the_scale(monkeypatch):
     from types import SimpleNamespace
 
     from sunkit.seg.result import SegResult
 
-    pred, _, _ = _predictor(zoom=True, centre_look=True)
+    pred, _, _ = _predictor(zoom=True)
     color, _, _ = _scene()
     seen_shapes = []
 
@@ -201,20 +201,8 @@ def test_centre_look_adds_the_middle_of_the_image_at_twice_the_scale(monkeypatch
                                                                 np.array([0, 1]), 2, "best"))
 
     monkeypatch.setattr(pred, "_run", fake_run)
-    monkeypatch.setattr(pred, "_segment", lambda crop: fake_run(crop).result)
-    got = []
-    pred.predict(color, choose=lambda first: got.append(first) or None)
-    # the whole image (96 x 128), then its middle: a 64 px square around the centre
-    assert seen_shapes[:2] == [(H, W), (64, 64)]
-    first = got[0]
-    assert first.boxes.tolist() == [[10, 10, 20, 20], [42, 26, 52, 36], [W - 10, 10, W, 20]]
-    # without a target choice (or with the top target) the first pass is the whole image's only
-    seen_shapes.clear()
-    pred.predict(color)
-    assert seen_shapes[0] == (H, W) and (64, 64) not in seen_shapes[:1]
-    top, _, _ = _predictor(zoom=True, centre_look=True, target="top")
-    monkeypatch.setattr(top, "_run", fake_run)
-    monkeypatch.setattr(top, "_segment", lambda crop: fake_run(crop).result)
-    got.clear()
-    top.predict(color, choose=lambda first: got.append(first) or None)
-    assert len(got[0].scores) == 2
+    look = pred.centre_look_pass(color)
+    # a 64 px square around the centre of the 96 x 128 image; the detection its border cuts is dropped
+    assert seen_shapes == [(64, 64)]
+    assert look.boxes.tolist() == [[42, 26, 52, 36]] and look.masks.shape == (2, H, W)
+    assert look.masks[0, 26:36, 42:52].all() and look.masks[0].sum() == 100

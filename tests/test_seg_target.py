@@ -142,3 +142,33 @@ def test_the_zoom_box_spans_the_targets_own_detections_not_a_neighbours():
     assert res.head_box(index=choice.index).tolist() == [130, 80, 260, 160]
     none, depth = _scene([(0, 0, 300, 240, 2500.0, 0.9)])
     assert choose_head(none, depth, FX, FY, CX, CY).zoom_box(none) is None
+
+
+def test_choose_target_looks_at_the_middle_only_when_the_whole_image_does_not_settle_it():
+    from sunkit.seg.target import choose_target
+
+    # the whole image sees only a neighbour 16.6 deg off the axis; the look finds the target on it
+    res, res_depth = _scene([(30, 90, 110, 150, 900.0, 0.9)])
+    look_res, look_depth = _scene([(135, 95, 185, 145, 900.0, 0.8)])
+    depth = np.minimum(res_depth, look_depth)
+    calls = []
+
+    def look():
+        calls.append(1)
+        return look_res
+
+    choice, pool = choose_target(res, depth, FX, FY, CX, CY, TargetRule(), look)
+    assert calls == [1] and len(pool.scores) == 2
+    assert pool.boxes[choice.index].tolist() == [135, 95, 185, 145]
+    # a target the whole image already shows near the axis: no look, the whole image's result
+    near, depth = _scene([(135, 95, 185, 145, 900.0, 0.9)])
+    choice, pool = choose_target(near, depth, FX, FY, CX, CY, TargetRule(), look)
+    assert calls == [1] and pool is near and choice.index == 0
+    # centre_look_deg 0: every capture takes the look
+    choice, pool = choose_target(near, depth, FX, FY, CX, CY, TargetRule(centre_look_deg=0), look)
+    assert calls == [1, 1] and len(pool.scores) == 2
+    # no look given: the whole image alone
+    choice, pool = choose_target(res, res_depth, FX, FY, CX, CY, TargetRule(), None)
+    assert pool is res and choice.index == 0
+    with pytest.raises(ValidationError, match="centre_look_deg"):
+        TargetRule(centre_look_deg=-1)

@@ -15,6 +15,7 @@ import logging
 import os
 import threading
 import traceback
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -174,9 +175,11 @@ def _model_masks(predictor: Any, capture: Capture, view: str) -> tuple[np.ndarra
     if cfg is None or not cfg.zoom:
         extra = {"depth_mm": capture.depth_mm()} if getattr(predictor, "needs_depth", False) else {}
         return np.asarray(predictor.predict(capture.color, view=view, **extra).masks), None
-    from sunkit.seg.target import TargetRule, choose_head, distinct_heads, select_target_instances
+    from sunkit.seg.target import TargetRule, choose_target, distinct_heads, select_target_instances
 
-    rule = TargetRule(conf=cfg.conf, join_same_head=cfg.join_same_head)
+    rule = TargetRule(conf=cfg.conf, join_same_head=cfg.join_same_head, centre_look_deg=cfg.centre_look_deg)
+    look = partial(predictor.centre_look_pass, capture.color) if cfg.centre_look and hasattr(
+        predictor, "centre_look_pass") else None
     depth_mm = capture.depth_mm()
     central = cfg.target == "central"
     pinhole = (capture.intrinsics.fx, capture.intrinsics.fy, capture.intrinsics.cx, capture.intrinsics.cy)
@@ -186,10 +189,11 @@ def _model_masks(predictor: Any, capture: Capture, view: str) -> tuple[np.ndarra
         if not central:  # target "top": count the heads, zoom on the top detection
             seen.append(len(distinct_heads(first, depth_mm, pinhole, rule)))
             return None
-        seen.append(choose_head(first, depth_mm, *pinhole, rule))
-        if rule.join_same_head and seen[-1].index is not None:
-            return seen[-1].zoom_box(first)
-        return seen[-1].index
+        head, pool = choose_target(first, depth_mm, *pinhole, rule, look)
+        seen.append(head)
+        if head.index is not None and rule.join_same_head:
+            return head.zoom_box(pool)
+        return head.index if pool is first else pool.head_box(index=head.index)
 
     extra = {"depth_mm": depth_mm} if getattr(predictor, "needs_depth", False) else {}
     result = predictor.predict(capture.color, view=view, choose=choose, **extra)

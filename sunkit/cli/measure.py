@@ -12,6 +12,7 @@ from sunkit.cli.app import Fuse, MaskSource, Quiet, app, guarded
 from sunkit.cli.seg_options import (
     Backend,
     CentreLook,
+    CentreLookDeg,
     Conf,
     Device,
     EdgeWeights,
@@ -47,6 +48,7 @@ def measure(
     backend: Backend = None,
     target: Target = None,
     centre_look: CentreLook = None,
+    centre_look_deg: CentreLookDeg = None,
     join_same_head: JoinSameHead = None,
     device: Device = "cpu",
     workers: Annotated[int, typer.Option("--workers", min=1, help="Parallel worker processes (Dask). Default: 1, "
@@ -69,7 +71,7 @@ def measure(
 
     seg = {"conf": conf, "zoom": zoom, "flip_tta": flip_tta, "mask_threshold": mask_threshold,
            "refiner": refiner, "edge_weights": edge_weights, "backend": backend, "target": target,
-           "centre_look": centre_look, "join_same_head": join_same_head}
+           "centre_look": centre_look, "centre_look_deg": centre_look_deg, "join_same_head": join_same_head}
     given = [f"--{k.replace('_', '-')}" for k, v in seg.items() if v is not None]
     if masks.value != "model" and (given or weights is not None):
         raise typer.BadParameter(f"{', '.join(given or ['--weights'])}: segmentation options need --masks model")

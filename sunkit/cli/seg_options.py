@@ -13,7 +13,7 @@ import typer
 from sunkit.seg.predict_config import BACKENDS, TARGETS, PredictConfig
 
 __all__ = [
-    "Backend", "CentreLook", "Conf", "Device", "EdgeWeights", "FlipTta", "JoinSameHead", "MaskThreshold", "Refiner",
+    "Backend", "CentreLook", "CentreLookDeg", "Conf", "Device", "EdgeWeights", "FlipTta", "JoinSameHead", "MaskThreshold", "Refiner",
     "Target", "Zoom", "predict_config",
 ]
 
@@ -47,6 +47,9 @@ CentreLook = Annotated[bool | None, typer.Option(
     "--centre-look/--no-centre-look", help="With --target central, also look for the target in the middle of "
     "the image at twice the first pass's scale (a small or distant head). Default: "
     f"{'on' if _D.centre_look else 'off'}.")]
+CentreLookDeg = Annotated[float | None, typer.Option(
+    "--centre-look-deg", help="Take the centre look only when the whole image gives no target within this "
+    f"angle of the optical axis (degrees; 0 = every capture). Default: {_D.centre_look_deg:g}.")]
 JoinSameHead = Annotated[bool | None, typer.Option(
     "--join-same-head/--no-join-same-head", help="With --target central, zoom on the target's own detections "
     f"(its disc and band) only. Default: {'on' if _D.join_same_head else 'off'}.")]
@@ -59,7 +62,7 @@ def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_
                    mask_threshold: list[float] | None = None, refiner: str | None = None,
                    edge_weights: str | None = None, backend: str | None = None,
                    target: str | None = None, centre_look: bool | None = None,
-                   join_same_head: bool | None = None) -> PredictConfig:
+                   centre_look_deg: float | None = None, join_same_head: bool | None = None) -> PredictConfig:
     """The :class:`PredictConfig` of the options given (None: the default); ``'none'`` switches the
     refiner or the edge model off.
 
@@ -71,7 +74,7 @@ def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_
     options = {"conf": conf, "zoom": zoom, "flip_tta": flip_tta,
                "mask_threshold": tuple(mask_threshold) if mask_threshold else None, "refiner": refiner,
                "edge_weights": edge_weights, "backend": backend, "target": target, "centre_look": centre_look,
-               "join_same_head": join_same_head}
+               "centre_look_deg": centre_look_deg, "join_same_head": join_same_head}
     config = PredictConfig(**{k: v for k, v in options.items() if v is not None})
     if refiner is not None and refiner.lower() == "none":
         config = config.replace(refiner=None)

@@ -194,8 +194,6 @@ class Predictor:
         if not cfg.zoom:
             return self._segment(color if self.in_channels == 3 else with_depth(color, depth_mm))
         first = self._run(color, conf=min(cfg.zoom_conf, cfg.conf)).result
-        if choose is not None and cfg.centre_look and cfg.target == "central":
-            first = first.joined(self._centre_look(color))
         chosen = None if choose is None else choose(first)
         if isinstance(chosen, np.ndarray):
             window = self.zoom_window(first, box=chosen)
@@ -232,10 +230,22 @@ class Predictor:
         soft = self._segment_soft(crop)
         return CropPrediction(crop, origin, soft.result, soft.probs)
 
-    def _centre_look(self, color: np.ndarray) -> SegResult:
-        """The first pass over the image's middle at twice its scale (``PredictConfig.centre_look``): a
-        square crop of half the image's long side around its centre; the detections no crop border
-        cuts, in image pixels."""
+    def centre_look_pass(self, color: np.ndarray) -> SegResult:
+        """The first pass over the image's middle at twice its scale (``PredictConfig.centre_look``,
+        :func:`sunkit.seg.target.choose_target`): a square crop of half the image's long side around
+        its centre; the detections no crop border cuts, in image pixels.
+
+        Parameters
+        ----------
+        color : (H, W, 3) uint8
+            RGB image.
+
+        Returns
+        -------
+        SegResult
+            Detections down to ``min(zoom_conf, conf)``, boxes and masks in image pixels.
+        """
+        color = _rgb(color)
         h, w = color.shape[:2]
         crop, origin = crop_square(color, (w / 2, h / 2), max(h, w) / 2)
         res = self._run(crop, conf=min(self.config.zoom_conf, self.config.conf)).result

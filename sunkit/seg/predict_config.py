@@ -104,11 +104,15 @@ class PredictConfig:
         (:func:`sunkit.batch.capture.measure_capture`); :meth:`Predictor.predict` alone zooms on
         the top detection. Chosen on field and default tuning sets (``benchmarks/field.md``).
     centre_look : bool
-        With a target choice (``central`` where sunkit measures captures), the first pass also
-        runs on a square crop of half the image's long side around its centre, at twice the first
-        pass's scale, and its detections join the candidate heads: a small or distant target that
-        the whole image shows too coarsely (a capture is aimed at its plant). One more forward per
-        capture (``benchmarks/field.md``, "A second look at the middle of the image").
+        With the ``central`` target (where sunkit measures captures), the first pass also runs on a
+        square crop of half the image's long side around its centre, at twice the first pass's
+        scale, and its detections join the candidate heads: a small or distant target that the
+        whole image shows too coarsely (a capture is aimed at its plant). One more forward per
+        capture that takes it (``benchmarks/field.md``, "A second look at the middle of the image";
+        :func:`sunkit.seg.target.choose_target`).
+    centre_look_deg : float
+        The centre look is taken only when the whole image gives no target within this angle of
+        the optical axis (degrees; 0 = every capture).
     join_same_head : bool
         With the ``central`` target, the zoom crop spans the target's own first-pass detections
         (``sunkit.seg.target.TargetRule.join_same_head``) rather than its box joined with the best
@@ -136,6 +140,7 @@ class PredictConfig:
     backend: str = "onnx"
     target: str = "central"
     centre_look: bool = True
+    centre_look_deg: float = 0.0
     join_same_head: bool = True
 
     def __post_init__(self) -> None:
@@ -171,6 +176,9 @@ class PredictConfig:
         put("zoom_conf", float(self.zoom_conf))
         put("flip_tta", bool(self.flip_tta))
         put("centre_look", bool(self.centre_look))
+        if not 0.0 <= self.centre_look_deg <= 90.0:
+            raise ValidationError(f"centre_look_deg: expected a value in [0, 90], got {self.centre_look_deg!r}")
+        put("centre_look_deg", float(self.centre_look_deg))
         put("join_same_head", bool(self.join_same_head))
         thr = np.asarray(self.mask_threshold, dtype=np.float64)
         if thr.ndim == 0 or thr.shape == (1,):  # one threshold for every class

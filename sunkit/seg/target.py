@@ -37,6 +37,7 @@ Everything is numpy: pixels, millimetres, the camera frame (x right, y down, z f
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -44,7 +45,7 @@ import numpy as np
 from sunkit.errors import MeasurementError, ValidationError
 from sunkit.seg.result import SegResult
 
-__all__ = ["HeadChoice", "TargetRule", "choose_head", "distinct_heads", "select_target_instances"]
+__all__ = ["HeadChoice", "TargetRule", "choose_head", "choose_target", "distinct_heads", "select_target_instances"]
 
 SURFACE, EDGE = 0, 1
 
@@ -76,6 +77,10 @@ class TargetRule:
         The zoom crop spans the target's own detections (:attr:`HeadChoice.members`) rather than
         its box joined with the best detection of each other class that meets it
         (:meth:`SegResult.head_box`, which can be a neighbour's).
+    centre_look_deg : float
+        With a second look at the image's middle (:func:`choose_target`), it is taken only when the
+        whole image gives no target within this angle of the optical axis (no plausible head there,
+        or a choice that fails); 0 = always.
     """
 
     conf: float = 0.25
@@ -87,6 +92,7 @@ class TargetRule:
     same_head_mm: float = 80.0
     max_off_axis_deg: float = 20.0
     join_same_head: bool = True
+    centre_look_deg: float = 10.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.conf <= 1.0:
@@ -100,6 +106,8 @@ class TargetRule:
                 f"{self.ambiguous_deg!r}")
         if self.depth_weight_deg_per_m < 0 or self.same_head_mm <= 0:
             raise ValidationError("TargetRule: depth_weight_deg_per_m must be >= 0 and same_head_mm > 0")
+        if not 0.0 <= self.centre_look_deg <= 90.0:
+            raise ValidationError(f"TargetRule.centre_look_deg: expected a value in [0, 90], got {self.centre_look_deg!r}")
         if not 0.0 < self.max_off_axis_deg <= 90.0:
             raise ValidationError(f"TargetRule.max_off_axis_deg: expected a value in (0, 90], got {self.max_off_axis_deg!r}")
 
@@ -313,6 +321,47 @@ def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx
     return HeadChoice(best, len(heads), len(plausible), margin < rule.ambiguous_deg, float(margin),
                       first.boxes[best].astype(np.float64), costs[best]["depth_mm"], costs, (fx, fy, cx, cy),
                       tuple(own))
+
+
+def choose_target(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx: float, cy: float,
+                  rule: TargetRule | None = None,
+                  look: Callable[[], SegResult] | None = None) -> tuple[HeadChoice, SegResult]:
+    """:func:`choose_head`, with a second look at the image's middle where the whole image does not
+    settle the target.
+
+    Parameters
+    ----------
+    first, depth_mm, fx, fy, cx, cy, rule :
+        As :func:`choose_head`.
+    look : callable, optional
+        ``() -> SegResult``: detections of the image's middle at a finer scale, in image pixels
+        (:meth:`sunkit.seg.predict.Predictor.centre_look_pass`). They join ``first``'s and the
+        choice is made again when the target ``first`` gives lies more than
+        ``rule.centre_look_deg`` off the optical axis, when it has none, or when the choice fails
+        (with ``centre_look_deg`` 0, always); None: ``first`` alone.
+
+    Returns
+    -------
+    (HeadChoice, SegResult)
+        The choice and the result its indices refer to (``first``, or ``first`` joined with the look).
+
+    Raises
+    ------
+    MeasurementError
+        As :func:`choose_head`, from the last choice made.
+    """
+    rule = TargetRule() if rule is None else rule
+    if look is not None and rule.centre_look_deg > 0:
+        try:
+            head = choose_head(first, depth_mm, fx, fy, cx, cy, rule)
+            if head.index is not None and head.costs[head.index]["off_axis_deg"] <= rule.centre_look_deg:
+                return head, first
+        except MeasurementError:
+            pass
+    if look is None:
+        return choose_head(first, depth_mm, fx, fy, cx, cy, rule), first
+    both = first.joined(look())
+    return choose_head(both, depth_mm, fx, fy, cx, cy, rule), both
 
 
 def _overlap(a: np.ndarray, b: np.ndarray) -> float:
