@@ -157,15 +157,15 @@ def test_choose_target_looks_at_the_middle_only_when_the_whole_image_does_not_se
         calls.append(1)
         return look_res
 
-    choice, pool = choose_target(res, depth, FX, FY, CX, CY, TargetRule(), look)
+    choice, pool = choose_target(res, depth, FX, FY, CX, CY, TargetRule(centre_look_deg=10), look)
     assert calls == [1] and len(pool.scores) == 2
     assert pool.boxes[choice.index].tolist() == [135, 95, 185, 145]
     # a target the whole image already shows near the axis: no look, the whole image's result
     near, depth = _scene([(135, 95, 185, 145, 900.0, 0.9)])
-    choice, pool = choose_target(near, depth, FX, FY, CX, CY, TargetRule(), look)
+    choice, pool = choose_target(near, depth, FX, FY, CX, CY, TargetRule(centre_look_deg=10), look)
     assert calls == [1] and pool is near and choice.index == 0
-    # centre_look_deg 0: every capture takes the look
-    choice, pool = choose_target(near, depth, FX, FY, CX, CY, TargetRule(centre_look_deg=0), look)
+    # centre_look_deg 0 (the default): every capture takes the look
+    choice, pool = choose_target(near, depth, FX, FY, CX, CY, TargetRule(), look)
     assert calls == [1, 1] and len(pool.scores) == 2
     # no look given: the whole image alone
     choice, pool = choose_target(res, res_depth, FX, FY, CX, CY, TargetRule(), None)

@@ -92,7 +92,7 @@ class TargetRule:
     same_head_mm: float = 80.0
     max_off_axis_deg: float = 20.0
     join_same_head: bool = True
-    centre_look_deg: float = 10.0
+    centre_look_deg: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.conf <= 1.0:
