@@ -13,8 +13,8 @@ import typer
 from sunkit.seg.predict_config import BACKENDS, TARGETS, PredictConfig
 
 __all__ = [
-    "Backend", "CentreLook", "CentreLookDeg", "Conf", "Device", "EdgeWeights", "FlipTta", "JoinSameHead", "MaskThreshold", "Refiner",
-    "Target", "Zoom", "predict_config",
+    "Backend", "CentreLook", "CentreLookDeg", "Conf", "Device", "EdgeWeights", "FlipTta", "JoinSameHead",
+    "MaskThreshold", "Refiner", "Target", "Zoom", "predict_config",
 ]
 
 _D = PredictConfig()

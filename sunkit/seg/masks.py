@@ -373,4 +373,3 @@ def inside_crop(boxes: np.ndarray, side_px: int, origin: tuple[int, int], shape:
     hi_x = side_px - margin_px if x0 + side_px < w0 else np.inf
     hi_y = side_px - margin_px if y0 + side_px < h0 else np.inf
     return (b[:, 0] > lo_x) & (b[:, 1] > lo_y) & (b[:, 2] < hi_x) & (b[:, 3] < hi_y)
-

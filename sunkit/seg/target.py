@@ -23,6 +23,12 @@ is of, from the first (whole-image) pass, with the depth image:
 4. **Ambiguity**: when the second-best plausible candidate's cost is within ``ambiguous_deg`` of the
    best, the choice is flagged ``target_ambiguous``; within ``indistinct_deg`` the target cannot be
    told apart and the capture fails with that reason rather than measuring a neighbour.
+5. **A second look** (:func:`choose_target`; ``PredictConfig.centre_look``): the model also looks at
+   the image's middle at twice the whole image's scale, and those detections join the candidates
+   before the choice, so that a small or distant target, too coarse in the whole image, is one.
+   The zoom crop then spans the target's own detections, the disc and band merged into it in 1
+   (:meth:`HeadChoice.zoom_box`), not another class's best detection that meets its box, which can
+   be a neighbour's.
 
 Then, after the zoom pass on the target's crop (:func:`select_target_instances`), the disc surface
 is the disc-surface detection that overlaps the target's first-pass box most, and the disc edge is
@@ -45,7 +51,8 @@ import numpy as np
 from sunkit.errors import MeasurementError, ValidationError
 from sunkit.seg.result import SegResult
 
-__all__ = ["HeadChoice", "TargetRule", "choose_head", "choose_target", "distinct_heads", "select_target_instances"]
+__all__ = ["HeadChoice", "TargetRule", "choose_head", "choose_target", "distinct_heads",
+           "select_target_instances"]
 
 SURFACE, EDGE = 0, 1
 
