@@ -96,3 +96,5 @@ def test_inside_crop_drops_boxes_a_crop_border_cuts_inside_the_image():
     assert inside_crop(boxes, 100, (50, 20), (200, 300)).tolist() == [True, False, False, False]
     # at the image's top-left corner its left and top borders are the image's own
     assert inside_crop(boxes, 100, (0, 0), (200, 300)).tolist() == [True, True, False, False]
+    # a crop wider than a portrait image (it reaches past both sides): no side border cuts
+    assert inside_crop(boxes, 100, (-10, 50), (300, 80)).tolist() == [True, True, True, True]
