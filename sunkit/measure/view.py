@@ -50,7 +50,8 @@ def measure_view(
         ``sunkit.io.rasterize_labels``.
     view : {"front", "side"}, keyword-only
     config : MeasureConfig or None, keyword-only
-        Parameters (None = defaults).
+        Parameters (None = the class defaults, those of a model's masks; label masks measure best
+        with ``MeasureConfig.for_masks("labels")``, what ``sunkit measure --masks labels`` uses).
     polygons : dict or list or None, keyword-only
         Optional sub-pixel outlines: ``{cls: [(K, 2) normalised polygon, ...]}`` or the list of
         ``LabelInstance`` the masks were rasterised from. When given, region boundaries come from
