@@ -177,7 +177,7 @@ def _model_masks(predictor: Any, capture: Capture, view: str) -> tuple[np.ndarra
         return np.asarray(predictor.predict(capture.color, view=view, **extra).masks), None
     from sunkit.seg.target import TargetRule, choose_target, distinct_heads, select_target_instances
 
-    rule = TargetRule(conf=cfg.conf, join_same_head=cfg.join_same_head, centre_look_deg=cfg.centre_look_deg)
+    rule = TargetRule(conf=cfg.conf, centre_look_deg=cfg.centre_look_deg)
     look = partial(predictor.centre_look_pass, capture.color) if cfg.centre_look and hasattr(
         predictor, "centre_look_pass") else None
     depth_mm = capture.depth_mm()
@@ -191,7 +191,7 @@ def _model_masks(predictor: Any, capture: Capture, view: str) -> tuple[np.ndarra
             return None
         head, pool = choose_target(first, depth_mm, *pinhole, rule, look)
         seen.append(head)
-        if head.index is not None and rule.join_same_head:
+        if head.index is not None and cfg.join_same_head:
             return head.zoom_box(pool)
         return head.index if pool is first else pool.head_box(index=head.index)
 

@@ -331,10 +331,10 @@ def load_config(path: str | Path, masks: str | None = None) -> MeasureConfig:
     raw = yaml.safe_load(Path(path).read_text()) or {}
     if not isinstance(raw, dict):
         raise ValidationError(f"{path}: expected a YAML mapping of MeasureConfig fields")
+    config = MeasureConfig.from_dict(raw)  # checks the keys and values, lists made tuples
     if masks is None:
-        return MeasureConfig.from_dict(raw)
-    MeasureConfig.from_dict(raw)  # the same errors for unknown keys and bad values
-    return MeasureConfig.for_masks(masks, **{k: (tuple(v) if isinstance(v, list) else v) for k, v in raw.items()})
+        return config
+    return MeasureConfig.for_masks(masks, **{k: getattr(config, k) for k in raw})
 
 
 def save_config(path: str | Path, config: MeasureConfig) -> None:

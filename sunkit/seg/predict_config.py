@@ -115,8 +115,9 @@ class PredictConfig:
         the optical axis (degrees; 0 = every capture).
     join_same_head : bool
         With the ``central`` target, the zoom crop spans the target's own first-pass detections
-        (``sunkit.seg.target.TargetRule.join_same_head``) rather than its box joined with the best
-        detection of each other class that meets it.
+        (``sunkit.seg.target.HeadChoice.zoom_box``) rather than its box joined with the best
+        detection of each other class that meets it (``SegResult.head_box``, which can be a
+        neighbour's).
     """
 
     imgsz: int | None = None

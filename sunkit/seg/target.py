@@ -80,10 +80,6 @@ class TargetRule:
         A head whose box centre lies further than this off the optical axis (degrees) is not the
         plant measured (a capture is aimed at its plant); when every head of plausible size is
         further off, the target is not in view and the capture fails.
-    join_same_head : bool
-        The zoom crop spans the target's own detections (:attr:`HeadChoice.members`) rather than
-        its box joined with the best detection of each other class that meets it
-        (:meth:`SegResult.head_box`, which can be a neighbour's).
     centre_look_deg : float
         With a second look at the image's middle (:func:`choose_target`), it is taken only when the
         whole image gives no target within this angle of the optical axis (no plausible head there,
@@ -98,7 +94,6 @@ class TargetRule:
     indistinct_deg: float = 1.0
     same_head_mm: float = 80.0
     max_off_axis_deg: float = 20.0
-    join_same_head: bool = True
     centre_look_deg: float = 0.0
 
     def __post_init__(self) -> None:
