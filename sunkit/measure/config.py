@@ -233,7 +233,7 @@ class MeasureConfig:
     depth_split_min_share: float = 0.03
     band_radius_consistency: tuple[float, float] = (0.6, 1.6)
     band_radius_refit_ratio: float = 1.2
-    u_edge_disc_px: float = 0.1
+    u_edge_disc_px: float = 0.12
     u_edge_band_px: float = 0.6
     u_depth_corr_px: float = 25.0
     u_plane_corr_points: float = 50.0

@@ -12,7 +12,7 @@ Front view, diameter D (the major axis of the ellipse fitted to the outer disc o
 
 - ``boundary_mm`` = √2 · ``u_edge_disc_px`` · p: boundary localisation. p = z / fx is the pixel
   footprint (mm per pixel) at the disc's median depth z; each end of the diameter is an outline
-  placed to within ``u_edge_disc_px`` pixels (0.1).
+  placed to within ``u_edge_disc_px`` pixels (0.12).
 - ``depth_mm`` = (D / z) · σ_z / cos i · √(``u_depth_corr_px`` / N): depth noise at that range and
   incidence. σ_z is the robust scale of the disc-surface fit's residuals (the depth noise this
   capture has at its range and incidence, along the surface normal), i the angle between the disc
@@ -149,7 +149,7 @@ def front_diameter_budget(
     ...                           tilt_deg=0.0, n_points=2500, fit_rms_mm=0.5, n_fit=800,
     ...                           config=MeasureConfig())
     >>> round(b["boundary_mm"], 4), round(b["depth_mm"], 4), round(b["fit_mm"], 4)
-    (0.1414, 0.0333, 0.05)
+    (0.1697, 0.0333, 0.05)
     """
     px_mm = depth_mm / fx_px
     h = min(float(hidden_fraction), 0.95) if math.isfinite(hidden_fraction) and hidden_fraction > 0 else 0.0
