@@ -47,3 +47,24 @@ def test_drop_stray_fragments_in_a_window_matches_the_whole_image():
     assert n_win == n_full == 1
     assert np.array_equal(win, full[:, y0:y1, x0:x1])
     assert len(win_polys) == len(full_polys) == len(polys) - 1
+
+
+def test_a_fragment_without_depth_is_dropped_for_model_masks_only():
+    from sunkit.measure import drop_stray_fragments, measure_view
+
+    cap, masks = front_head()
+    # a speck with no depth at all beside the disc (a model's false positive on the sky)
+    sky_cap, sky_masks = with_blob(cap, masks, slice(110, 125), slice(20, 35), 0)
+    kw = dict(mm_per_unit=sky_cap.intrinsics.mm_per_unit)
+    out, _, n = drop_stray_fragments(sky_masks, sky_cap.depth, sky_cap.intrinsics.fx, **kw)
+    assert n == 0 and out is sky_masks  # without drop_no_depth it has no depth to judge, and stays
+    out, _, n = drop_stray_fragments(sky_masks, sky_cap.depth, sky_cap.intrinsics.fx, drop_no_depth=True, **kw)
+    assert n == 1 and np.array_equal(out, masks)
+    assert MeasureConfig().stray_drop_no_depth and not MeasureConfig.for_masks("labels").stray_drop_no_depth
+    clean = measure_view(cap, masks, view="front")
+    model = measure_view(sky_cap, sky_masks, view="front")  # the class defaults: a model's masks
+    assert "stray_fragments_dropped" in model.flags
+    assert model.diameter_mm == pytest.approx(clean.diameter_mm, rel=1e-6)
+    labels = measure_view(sky_cap, sky_masks, view="front", config=MeasureConfig.for_masks("labels"))
+    assert "stray_fragments_dropped" not in labels.flags
+    assert labels.diameter_mm > 1.1 * clean.diameter_mm  # what the speck does to the outline when kept

@@ -118,6 +118,12 @@ class MeasureConfig:
         segmentation model's stray pixels on the background would otherwise widen the outline.
         The head size is the long side of the box around both masks, in mm at the depth of
         their largest fragments. 0 = keep every fragment.
+    stray_drop_no_depth : bool
+        Also drop fragments other than the largest that hold no depth pixel at all (a model's
+        speck on the sky, whose outline placed on the disc's fitted surface lands far from the
+        head; same flag). On in the class defaults (a model's masks), off in those of label masks
+        (:meth:`for_masks`: a person's polygons leave slivers without depth beside the disc that
+        carry no error).
     min_fill : float
         Below this fraction of mask pixels with depth a ``low_depth_fill`` flag is raised.
     diameter_range_mm, thickness_range_mm : (float, float)
@@ -219,6 +225,7 @@ class MeasureConfig:
     silhouette_with_disc: bool = True
     min_points: int = 100
     stray_margin: float = 0.6
+    stray_drop_no_depth: bool = True
     min_fill: float = 0.5
     diameter_range_mm: tuple[float, float] = (50.0, 400.0)
     thickness_range_mm: tuple[float, float] = (3.0, 100.0)
@@ -309,8 +316,9 @@ class MeasureConfig:
         ----------
         masks : {"labels", "model"}
             Label masks (annotations: the outlines are where they are drawn) turn on
-            ``disc_axis_sparse``; a model's masks keep the class defaults (its side-view disc
-            mask is too loose for a normal from scattered depth; ``benchmarks/measurement.md``).
+            ``disc_axis_sparse`` and off ``stray_drop_no_depth``; a model's masks keep the class
+            defaults (its side-view disc mask is too loose for a normal from scattered depth, and
+            its specks on the sky are errors; ``benchmarks/measurement.md``).
         **changes
             Fields to set on top.
         """
@@ -319,7 +327,10 @@ class MeasureConfig:
         return cls(**{**_MASK_DEFAULTS[masks], **changes})
 
 
-_MASK_DEFAULTS: dict[str, dict[str, Any]] = {"labels": {"disc_axis_sparse": True}, "model": {}}
+_MASK_DEFAULTS: dict[str, dict[str, Any]] = {
+    "labels": {"disc_axis_sparse": True, "stray_drop_no_depth": False},
+    "model": {},
+}
 """What :meth:`MeasureConfig.for_masks` changes from the class defaults, per mask source."""
 
 

@@ -1,4 +1,5 @@
-"""Stray mask fragments: pieces of a class mask lying at another depth than the region itself.
+"""Stray mask fragments: pieces of a class mask lying at another depth than the region itself, or
+at none.
 
 A segmentation model's stray pixels on the background would widen a region's outline; they are
 told apart from a piece of the head cut off by a petal by their depth (mm), compared with the
@@ -23,6 +24,7 @@ def drop_stray_fragments(
     margin: float = 0.6,
     image_size: tuple[int, int] | None = None,
     origin: tuple[int, int] = (0, 0),
+    drop_no_depth: bool = False,
 ) -> tuple[np.ndarray, object, int]:
     """Remove mask fragments that lie at another depth than the region's largest fragment.
 
@@ -45,6 +47,9 @@ def drop_stray_fragments(
         ``(width, height)`` of the whole image the polygons are normalised to (default: the masks' size).
     origin : (int, int), keyword-only
         Image pixel ``(x0, y0)`` of the window's top-left pixel.
+    drop_no_depth : bool, keyword-only
+        Also drop fragments (other than the largest) without any depth pixel
+        (``MeasureConfig.stray_drop_no_depth``); else they are kept.
 
     Returns
     -------
@@ -91,7 +96,10 @@ def drop_stray_fragments(
     out, dropped, n_dropped = masks, {}, 0
     for c, (lab, main, per) in info.items():
         lo, hi = np.percentile(per[main], [1, 99])
-        bad = [k for k, z in per.items() if k != main and len(z) and not lo - pad <= float(np.median(z)) <= hi + pad]
+        # a fragment without depth (a speck on the sky) cannot lie at the head's depth: its outline
+        # placed on the head's fitted surface would land far from the head
+        bad = [k for k, z in per.items()
+               if k != main and (not lo - pad <= float(np.median(z)) <= hi + pad if len(z) else drop_no_depth)]
         if bad:
             if out is masks:
                 out = masks.copy()

@@ -88,6 +88,7 @@ def measure_view(
     win, polygons, n_stray = drop_stray_fragments(
         m[:, y0:y1, x0:x1], depth_mm[y0 - wy0 : y1 - wy0, x0 - wx0 : x1 - wx0], capture.intrinsics.fx, polygons,
         mm_per_unit=1.0, margin=cfg.stray_margin, image_size=(w, h), origin=(x0, y0),
+        drop_no_depth=cfg.stray_drop_no_depth,
     )
     if n_stray:  # the masks shrink: their window is found again (inside the first one)
         m = m.copy()
