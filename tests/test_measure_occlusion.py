@@ -188,3 +188,17 @@ def test_fuse_leans_on_the_side_view_when_the_front_outline_is_mostly_hidden():
     assert pm.diameter_mm == 185.0 and pm.diameter_reason == "fuse_front" and pm.flags == ""
     only = fuse_plant(_views(185.0, 3.0, 192.0, 8.0, arc=0.45)[:1], fuse="front")
     assert only.diameter_mm == 185.0 and only.diameter_reason == "only_front"
+
+
+def test_open_split_mask_removes_a_strip_and_keeps_the_disc():
+    from sunkit.measure.occlusion import open_split_mask
+
+    yy, xx = np.mgrid[:200, :200]
+    disc = (yy - 70) ** 2 + (xx - 100) ** 2 <= 60**2
+    strip = (np.abs(xx - 100) <= 2) & (yy > 100) & (yy < 190)  # a 5 px stem below the disc (opening: 7 px)
+    opened = open_split_mask(disc | strip, 0.05)
+    assert not opened[150:190].any()  # the strip is gone
+    assert np.count_nonzero(opened ^ disc) <= 0.01 * disc.sum()  # the disc is left as it was
+    assert open_split_mask(disc | strip, 0.0) is not None and open_split_mask(disc | strip, 0.0)[170, 100]
+    with pytest.raises(ValidationError, match="depth_split_open_frac"):
+        MeasureConfig(depth_split_open_frac=1.5)

@@ -170,6 +170,10 @@ class MeasureConfig:
         Depth step between neighbouring pixels that separates two surfaces, mm.
     depth_split_min_share : float
         Smallest share of a mask that the depth split removes.
+    depth_split_open_frac : float
+        After a depth split, the kept mask is opened by a disc of this radius over its equivalent
+        radius, so that a strip at the disc's depth that joined the two heads (a stem) leaves the
+        outline (:func:`sunkit.measure.occlusion.open_split_mask`); 0 = off.
     band_radius_refit_ratio : float
         With the disc-normal axis, a band whose fitted diameter exceeds this multiple of its
         silhouette width (a short band fitted too flat) is refitted with the silhouette radius; the
@@ -238,6 +242,7 @@ class MeasureConfig:
     depth_split_margin_mm: float = 30.0
     depth_split_jump_mm: float = 15.0
     depth_split_min_share: float = 0.03
+    depth_split_open_frac: float = 0.05
     band_radius_consistency: tuple[float, float] = (0.6, 1.6)
     band_radius_refit_ratio: float = 1.2
     u_edge_disc_px: float = 0.12
@@ -271,7 +276,7 @@ class MeasureConfig:
             raise ValidationError(
                 f"MeasureConfig.max_hidden_outline: expected a fraction in (0, 1], got {self.max_hidden_outline}"
             )
-        for name in ("min_visible_outline", "ellipse_min_visible", "depth_split_min_share"):
+        for name in ("min_visible_outline", "ellipse_min_visible", "depth_split_min_share", "depth_split_open_frac"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValidationError(f"MeasureConfig.{name}: expected a fraction in [0, 1], got {getattr(self, name)}")
         if not self.depth_split_margin_mm >= 0:

@@ -25,7 +25,7 @@ from sunkit.cloud.project import pixel_rays
 from sunkit.errors import MeasurementError
 from sunkit.measure.diameter import measure_diameter
 from sunkit.measure.geometry import MeasuredGeometry
-from sunkit.measure.occlusion import depth_split
+from sunkit.measure.occlusion import depth_split, open_split_mask
 from sunkit.measure.outline import outline_occlusion_points
 from sunkit.measure.tilt import disc_tilt
 from sunkit.measure.uncertainty import front_diameter_budget
@@ -73,7 +73,7 @@ def measure_front(run: ViewWindow) -> dict:
         if split is not None:
             # a touching neighbour at another depth: the disc is measured without it, its outline
             # from the split mask's pixel cracks (the label outline ran round both heads)
-            S, split_share = split.mask, split.removed_fraction
+            S, split_share = open_split_mask(split.mask, cfg.depth_split_open_frac), split.removed_fraction
             run.replace_mask(SURFACE, S)
             run.flag("mask_depth_split")
     pts, inl = run.interior_points(S, "disc_surface")

@@ -21,7 +21,7 @@ from sunkit.cloud.height_surface import fit_height_surface
 from sunkit.cloud.project import back_project, pixel_rays, valid_depth
 from sunkit.errors import MeasurementError
 
-__all__ = ["DepthSplit", "depth_core", "depth_split"]
+__all__ = ["DepthSplit", "depth_core", "depth_split", "open_split_mask"]
 
 _MIN_REMOVED_PX = 30  # a smaller departing region is depth noise, not a neighbour's head
 
@@ -162,3 +162,35 @@ def depth_split(
     if share < min_share or int(removed.sum()) < _MIN_REMOVED_PX or not kept.any():
         return None
     return DepthSplit(mask=kept, removed=removed, removed_fraction=share)
+
+
+def open_split_mask(mask: np.ndarray, frac: float) -> np.ndarray:
+    """The region a depth split kept without the bridges that joined it to the removed neighbour.
+
+    The split keeps whatever lies at the disc's depth, which can include a strip (a stem between
+    the two heads) that the disc's outline would then run round. An opening (erosion, then
+    dilation) by a disc of radius ``frac`` times half the region's equivalent diameter removes
+    parts narrower than that disc and leaves the disc itself; the largest 8-connected part is kept.
+
+    Parameters
+    ----------
+    mask : (H, W) bool
+        The kept region (:attr:`DepthSplit.mask`).
+    frac : float
+        Radius of the opening disc over the region's equivalent radius, sqrt(area / pi); 0 = off.
+
+    Returns
+    -------
+    (H, W) bool
+        The opened region (``mask`` itself when ``frac`` is 0 or the opening would leave nothing).
+    """
+    n = int(mask.sum())
+    r = int(round(frac * np.sqrt(n / np.pi))) if frac > 0 else 0
+    if r < 1:
+        return mask
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    opened = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, kernel)
+    k, lab, stats, _ = cv2.connectedComponentsWithStats(opened, connectivity=8)
+    if k < 2:
+        return mask
+    return lab == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
