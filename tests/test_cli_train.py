@@ -88,7 +88,7 @@ def test_ablation_command_line_passes_set_overrides_into_the_recipe(tmp_path, mo
     assert (cfg.nbs, cfg.augment.zoom, cfg.lr0, cfg.epochs) == (8, 0.5, 0.001, 3)
     # options not given keep the recipe's defaults, except max_batches: all batches
     assert (seen["recipe"].imgsz, seen["recipe"].max_batches) == (ablation.AblationRecipe.imgsz, None)
-    assert seen["kw"] == {"single_task": False, "eval_csv": None, "progress": False, "variants": ["mbla-yolo"],
-                          "eval_split": None}
+    assert seen["kw"] == {"single_task": False, "task": None, "eval_csv": None, "progress": False,
+                          "variants": ["mbla-yolo"], "eval_split": None}
     res = runner.invoke(app, ["ablation", "d.csv", "--out", str(tmp_path), "--set", "nbs"])
     assert res.exit_code == 2 and "FIELD=VALUE" in res.output

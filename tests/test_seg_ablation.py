@@ -55,6 +55,26 @@ def test_run_ablation_single_task_routes_each_class_to_its_model(tmp_path, monke
     assert row["train_wall_s"] == 2.0 and row["paper_surface_map50"] == 0.971
 
 
+def test_run_ablation_one_task_trains_only_that_task(tmp_path, monkeypatch):
+    calls = []
+
+    def fake(recipe, *, data, eval_csv, eval_split, variant, out, classes, progress):
+        calls.append((variant, classes, Path(out).name))
+        return {"mask_P_disc_edge": 0.5, "mask_R_disc_edge": 0.6, "mask_map50_disc_edge": 0.7}, {
+            "checkpoint": out, "wall_s": 1.0, "epochs": 2}
+
+    monkeypatch.setattr(ablation, "_train_and_score", fake)
+    df = run_ablation(tmp_path / "none.csv", tmp_path / "abl", variants=["mbla-yolo", "yolo11n-seg"],
+                      task="disc_edge", true_gflops=False, progress=False)
+    assert calls == [("mbla-yolo", [1], "disc_edge"), ("yolo11n-seg", [1], "disc_edge")]
+    assert df["edge_map50"].tolist() == [0.7, 0.7] and df["surface_map50"].isna().all()
+    assert "task: disc_edge" in (tmp_path / "abl" / "recipe.yaml").read_text()
+    with pytest.raises(ablation.ValidationError, match="task"):
+        run_ablation(tmp_path / "none.csv", tmp_path / "abl", task="disc_edge", single_task=False, progress=False)
+    with pytest.raises(ablation.ValidationError, match="task"):
+        run_ablation(tmp_path / "none.csv", tmp_path / "abl", task="petals", progress=False)
+
+
 def test_ablation_recipe_overrides_reach_the_train_config():
     recipe = AblationRecipe(epochs=3, overrides={"nbs": 8, "zoom": 0.5, "lr0": 0.001})
     cfg = recipe.train_config(data="d.csv", variant="mbla-yolo", out="o", classes=[1], progress=False)

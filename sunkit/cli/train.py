@@ -141,6 +141,8 @@ def ablation(
         list[str] | None, typer.Option("--variant", help="A variant to train (repeat; default all four).")
     ] = None,
     combined: Annotated[bool, typer.Option("--combined", help="One two-class model per variant.")] = False,
+    task: Annotated[str | None, typer.Option("--task", help="Train only this task's models: disc_surface or "
+                                             "disc_edge (default both).")] = None,
     eval_csv: Annotated[Path | None, typer.Option("--eval-csv", help="Manifest to score (default SAMPLES_CSV).")] = None,
     eval_split: Annotated[str | None, typer.Option("--eval-split", help="Split to score; 'all': every row.")] = None,
     set_fields: Annotated[
@@ -165,7 +167,7 @@ def ablation(
     if eval_split is not None:
         kwargs["eval_split"] = None if eval_split in ("", "all") else eval_split
     _log_progress()
-    df = abl.run_ablation(samples_csv, out, recipe=recipe, single_task=not combined, eval_csv=eval_csv,
+    df = abl.run_ablation(samples_csv, out, recipe=recipe, single_task=not combined, task=task, eval_csv=eval_csv,
                           progress=not quiet, **kwargs)
     typer.echo(f"wrote {Path(out) / 'ablation.csv'}")
     typer.echo(df.to_string(index=False))

@@ -132,6 +132,7 @@ def run_ablation(
     recipe: AblationRecipe | None = None,
     variants: Sequence[str] = ABLATION_VARIANTS,
     single_task: bool = True,
+    task: str | None = None,
     eval_csv: str | os.PathLike[str] | None = None,
     eval_split: str | None = "val",
     true_gflops: bool = True,
@@ -151,6 +152,9 @@ def run_ablation(
         Variants to train (default all four, in the paper's order).
     single_task : bool
         One model per class (as the paper) or one two-class model per variant.
+    task : {"disc_surface", "disc_edge"} or None
+        With ``single_task``, train only this task's model (e.g. the disc edge on side-view zoom
+        crops, the data the edge model is trained on); the other task's columns are NaN. None: both.
     eval_csv : path, optional
         Manifest to evaluate on (default ``samples_csv``).
     eval_split : str or None
@@ -176,24 +180,26 @@ def run_ablation(
     out.mkdir(parents=True, exist_ok=True)
     data = str(Path(samples_csv).resolve())
     eval_csv = data if eval_csv is None else str(Path(eval_csv).resolve())
-    tasks = [[0], [1]] if single_task else [None]
+    if task is not None and (not single_task or task not in CLASS_NAMES):
+        raise ValidationError(f"task: expected one of {list(CLASS_NAMES)} with single_task, got {task!r}")
+    tasks = ([[CLASS_NAMES.index(task)]] if task else [[0], [1]]) if single_task else [None]
     nc = 1 if single_task else len(CLASS_NAMES)
     rows = []
     for variant in variants:
-        row: dict = {"variant": variant}
+        row: dict = {"variant": variant, **{f"{_PREFIX[c]}_{k}": float("nan") for c in range(len(CLASS_NAMES))
+                                            for k in ("P", "R", "map50")}}
         wall, epochs = 0.0, []
         for classes in tasks:
-            task = "both" if classes is None else CLASS_NAMES[classes[0]]
-            logger.info("ablation: training %s (%s)", variant, task)
+            name = "both" if classes is None else CLASS_NAMES[classes[0]]
+            logger.info("ablation: training %s (%s)", variant, name)
             metrics, info = _train_and_score(recipe, data=data, eval_csv=eval_csv, eval_split=eval_split,
-                                             variant=variant, out=str(out / variant / task), classes=classes,
+                                             variant=variant, out=str(out / variant / name), classes=classes,
                                              progress=progress)
             wall += info["wall_s"]
             epochs.append(info["epochs"])
             for c in classes if classes is not None else range(len(CLASS_NAMES)):
-                name = CLASS_NAMES[c]
                 for k in ("P", "R", "map50"):
-                    row[f"{_PREFIX[c]}_{k}"] = metrics.get(f"mask_{k}_{name}", float("nan"))
+                    row[f"{_PREFIX[c]}_{k}"] = metrics.get(f"mask_{k}_{CLASS_NAMES[c]}", float("nan"))
         info_ref = complexity.model_info(variant, num_classes=nc, imgsz=640)
         row["params_M"] = info_ref["params_fused"] / 1e6
         row["gflops"] = info_ref["gflops_fused"]
@@ -209,10 +215,13 @@ def run_ablation(
     df = pd.DataFrame(rows)
     df = df[[c for c in order if c in df.columns] + [c for c in df.columns if c not in order]]
     df.to_csv(out / "ablation.csv", index=False, float_format="%.4f")
-    (out / "recipe.yaml").write_text(_recipe_yaml(recipe, single_task, eval_csv, eval_split))
+    (out / "recipe.yaml").write_text(_recipe_yaml(recipe, single_task, eval_csv, eval_split, task))
     return df
 
 
-def _recipe_yaml(recipe: AblationRecipe, single_task: bool, eval_csv: str, eval_split: str | None) -> str:
-    return yaml.safe_dump({"recipe": recipe.to_dict(), "single_task": single_task, "eval_csv": eval_csv,
-                           "eval_split": eval_split}, sort_keys=False)
+def _recipe_yaml(recipe: AblationRecipe, single_task: bool, eval_csv: str, eval_split: str | None,
+                 task: str | None = None) -> str:
+    doc = {"recipe": recipe.to_dict(), "single_task": single_task, "eval_csv": eval_csv, "eval_split": eval_split}
+    if task is not None:
+        doc["task"] = task
+    return yaml.safe_dump(doc, sort_keys=False)
