@@ -100,10 +100,7 @@ class SegResult:
     def above(self, conf: float) -> SegResult:
         """The detections scoring above ``conf`` (class masks rebuilt from them); ``self`` when all do."""
         keep = self.scores > conf  # as NMS compares
-        if keep.all():
-            return self
-        return SegResult.from_detections(self.instance_masks[keep], self.boxes[keep], self.scores[keep],
-                                         self.classes[keep], self.masks.shape[0], self.merge)
+        return self if keep.all() else self.subset(keep)
 
     def with_classes_from(self, other: SegResult, classes: Iterable[int]) -> SegResult:
         """This result with its detections of ``classes`` replaced by ``other``'s (same image).
@@ -121,14 +118,7 @@ class SegResult:
             Detections re-sorted by score, class masks rebuilt by this result's ``merge``.
         """
         classes = sorted({int(c) for c in classes})
-        keep = ~np.isin(self.classes, classes)
-        take = np.isin(other.classes, classes)
-        scores = np.concatenate([self.scores[keep], other.scores[take]])
-        order = np.argsort(-scores, kind="stable")
-        inst = np.concatenate([self.instance_masks[keep], other.instance_masks[take]])[order]
-        boxes = np.concatenate([self.boxes[keep], other.boxes[take]])[order]
-        labels = np.concatenate([self.classes[keep], other.classes[take]])[order]
-        return SegResult.from_detections(inst, boxes, scores[order], labels, self.masks.shape[0], self.merge)
+        return self._merged(~np.isin(self.classes, classes), other, np.isin(other.classes, classes))
 
     def subset(self, keep: np.ndarray) -> SegResult:
         """The detections where ``keep`` ((N,) bool) is true, class masks rebuilt by ``merge``."""
@@ -139,11 +129,16 @@ class SegResult:
     def joined(self, other: SegResult) -> SegResult:
         """Every detection of this result and of ``other`` (the same image, e.g. another pass over part
         of it), re-sorted by score, class masks rebuilt by this result's ``merge``."""
-        scores = np.concatenate([self.scores, other.scores])
+        return self._merged(np.ones(len(self.scores), bool), other, np.ones(len(other.scores), bool))
+
+    def _merged(self, keep: np.ndarray, other: SegResult, take: np.ndarray) -> SegResult:
+        """This result's detections where ``keep`` and ``other``'s where ``take`` ((N,) bool each),
+        re-sorted by score (stable), class masks rebuilt by this result's ``merge``."""
+        scores = np.concatenate([self.scores[keep], other.scores[take]])
         order = np.argsort(-scores, kind="stable")
-        inst = np.concatenate([self.instance_masks, other.instance_masks])[order]
-        boxes = np.concatenate([self.boxes, other.boxes])[order]
-        labels = np.concatenate([self.classes, other.classes])[order]
+        inst = np.concatenate([self.instance_masks[keep], other.instance_masks[take]])[order]
+        boxes = np.concatenate([self.boxes[keep], other.boxes[take]])[order]
+        labels = np.concatenate([self.classes[keep], other.classes[take]])[order]
         return SegResult.from_detections(inst, boxes, scores[order], labels, self.masks.shape[0], self.merge)
 
     def head_box(self, *, grow: float = 0.25, index: int | None = None) -> np.ndarray | None:

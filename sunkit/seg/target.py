@@ -224,18 +224,13 @@ def distinct_heads(first: SegResult, depth_mm: np.ndarray, intrinsics: tuple[flo
         closer than 0.75 of the larger 3-D box width (a head's radius and a half; for two bands
         sharing at least half their rows, the width of the two boxes together).
     """
-    return [i for i, _ in _heads_with_depth(first, depth_mm, intrinsics, TargetRule() if rule is None else rule)]
-
-
-def _heads_with_depth(first: SegResult, depth_mm: np.ndarray, intrinsics: tuple[float, float, float, float],
-                      rule: TargetRule) -> list[tuple[int, float]]:
-    """:func:`distinct_heads` with each head's median depth (mm, NaN without depth)."""
-    return [(i, z) for i, z, _ in _head_groups(first, depth_mm, intrinsics, rule)]
+    return [i for i, _, _ in _head_groups(first, depth_mm, intrinsics, TargetRule() if rule is None else rule)]
 
 
 def _head_groups(first: SegResult, depth_mm: np.ndarray, intrinsics: tuple[float, float, float, float],
                  rule: TargetRule) -> list[tuple[int, float, list[int]]]:
-    """:func:`_heads_with_depth` with the detections merged into each head (its own index first)."""
+    """:func:`distinct_heads` with each head's median depth (mm, NaN without depth) and the detections
+    merged into it (its own index first)."""
     fx = intrinsics[0]
     kept: list[tuple[int, float]] = []
     members: list[list[int]] = []
