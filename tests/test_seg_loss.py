@@ -213,3 +213,41 @@ def test_loss_boundary_weight_zero_is_the_plain_loss_and_weighting_changes_only_
 def test_loss_boundary_weight_rejects_negative():
     with pytest.raises(ValueError, match="mask_boundary_weight"):
         SegmentationLoss(num_classes=2, strides=[8, 16, 32], mask_boundary_weight=-1.0)
+
+
+def test_band_profiles_sum_the_band_width_along_its_long_axis():
+    from sunkit.seg.loss import band_profiles
+
+    gt = torch.zeros(1, 20, 40)
+    gt[0, 8:12, 4:36] = 1.0  # a horizontal band 4 px wide, 32 px long
+    pred_same, gt_p = band_profiles(gt.clone(), gt, bins=8)
+    assert torch.allclose(gt_p, torch.full((1, 8), 16.0))  # 4 px wide x 4 px per bin
+    assert torch.equal(pred_same, gt_p)
+    wide = gt.clone()
+    wide[0, 12:14, 4:20] = 1.0  # 2 px more in the first half of the band
+    pred_wide, _ = band_profiles(wide, gt, bins=8)
+    assert torch.allclose(pred_wide[0, :4], torch.full((4,), 24.0)) and torch.allclose(pred_wide[0, 4:], gt_p[0, 4:])
+    beyond = gt.clone()
+    beyond[0, 8:12, 36:40] = 1.0  # past the band's end: not in the profile
+    assert torch.equal(band_profiles(beyond, gt, bins=8)[0], gt_p)
+    tall = gt.permute(0, 2, 1).contiguous()  # the same band standing up: the same profile
+    assert torch.allclose(band_profiles(tall.clone(), tall, bins=8)[1], gt_p)
+    empty = band_profiles(torch.rand(1, 5, 5), torch.zeros(1, 5, 5), bins=4)[1]
+    assert torch.equal(empty, torch.zeros(1, 4))
+
+
+def test_loss_profile_weight_zero_is_the_plain_loss_and_weighting_changes_only_the_mask_term():
+    plain = SegmentationLoss(num_classes=2, strides=[8, 16, 32])
+    zero = SegmentationLoss(num_classes=2, strides=[8, 16, 32], mask_profile_weight=0.0)
+    weighted = SegmentationLoss(num_classes=2, strides=[8, 16, 32], mask_profile_weight=1.0)
+    _, a = plain(_fake_preds(2, 2), _one_box_batch())
+    _, b = zero(_fake_preds(2, 2), _one_box_batch())
+    preds = _fake_preds(2, 2)
+    total, c = weighted(preds, _one_box_batch())
+    assert torch.equal(a, b)
+    assert torch.allclose(a[[0, 2, 3]], c[[0, 2, 3]])
+    assert c[1] > a[1]  # the profile term only adds
+    total.backward()
+    assert preds[2].grad is not None and preds[2].grad.abs().sum() > 0
+    with pytest.raises(ValueError, match="mask_profile_weight"):
+        SegmentationLoss(num_classes=2, strides=[8, 16, 32], mask_profile_weight=-1.0)

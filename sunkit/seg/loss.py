@@ -20,7 +20,7 @@ from sunkit.seg.assigner import TaskAlignedAssigner
 from sunkit.seg.boxes import bbox_iou, xywh2xyxy, xyxy2xywh
 from sunkit.seg.head import bbox2dist, dist2bbox, make_anchors
 
-__all__ = ["SegmentationLoss", "boundary_pixels", "crop_mask", "LOSS_NAMES"]
+__all__ = ["SegmentationLoss", "band_profiles", "boundary_pixels", "crop_mask", "LOSS_NAMES"]
 
 LOSS_NAMES = ("box_loss", "seg_loss", "cls_loss", "dfl_loss")
 
@@ -69,6 +69,52 @@ def boundary_pixels(masks: torch.Tensor) -> torch.Tensor:
     return (dilated - eroded)[:, 0]
 
 
+def band_profiles(pred: torch.Tensor, gt: torch.Tensor, bins: int = 16) -> tuple[torch.Tensor, torch.Tensor]:
+    """A band's width profile along its long axis, of a prediction and of its ground truth.
+
+    The ground truth's long axis is its pixels' principal direction; the pixels whose projection on
+    it lies within the ground truth's extent are binned into ``bins`` equal intervals, and each bin
+    sums the prediction and the ground truth. For a rim band seen from the side each bin's sum is the
+    band's local width (its axial extent, in pixels) times the bin's length: the profile is what the
+    thickness is measured from, where a pixel loss sees only pixels.
+
+    Parameters
+    ----------
+    pred : (N, H, W) float
+        Predicted probabilities in [0, 1] (differentiable).
+    gt : (N, H, W) float
+        Binary (0/1) ground truth of the same instances.
+    bins : int
+        Intervals along the long axis.
+
+    Returns
+    -------
+    pred_profile, gt_profile : (N, bins) float
+        Per-bin sums, pixels (zeros for an empty ground truth).
+    """
+    n, h, w = gt.shape
+    with torch.no_grad():
+        ys = torch.arange(h, device=gt.device, dtype=gt.dtype)[:, None].expand(h, w)
+        xs = torch.arange(w, device=gt.device, dtype=gt.dtype)[None, :].expand(h, w)
+        mass = gt.sum((1, 2)).clamp(min=1.0)
+        cx = (gt * xs).sum((1, 2)) / mass
+        cy = (gt * ys).sum((1, 2)) / mass
+        dx, dy = xs - cx[:, None, None], ys - cy[:, None, None]
+        cxx, cyy, cxy = ((gt * dx * dx).sum((1, 2)), (gt * dy * dy).sum((1, 2)), (gt * dx * dy).sum((1, 2)))
+        angle = 0.5 * torch.atan2(2.0 * cxy, cxx - cyy)  # the major axis
+        s = dx * torch.cos(angle)[:, None, None] + dy * torch.sin(angle)[:, None, None]
+        on = gt > 0
+        big = torch.finfo(gt.dtype).max
+        smin = torch.where(on, s, big).flatten(1).amin(1)[:, None, None]
+        smax = torch.where(on, s, -big).flatten(1).amax(1)[:, None, None]
+        keep = ((s >= smin) & (s <= smax)).to(gt.dtype)
+        idx = ((s - smin) / (smax - smin).clamp(min=1e-6) * bins).floor().clamp(0, bins - 1).long()
+        idx = torch.where(keep > 0, idx, torch.zeros_like(idx)).flatten(1)
+        gt_profile = gt.new_zeros(n, bins).scatter_add_(1, idx, (gt * keep).flatten(1))
+    pred_profile = pred.new_zeros(n, bins).scatter_add(1, idx, (pred * keep).flatten(1))
+    return pred_profile, gt_profile
+
+
 class SegmentationLoss:
     """Loss of the segmentation head.
 
@@ -94,6 +140,12 @@ class SegmentationLoss:
         pixels ``1 + w`` and each positive's loss becomes the weighted mean over its box, so that
         the loss keeps its scale. A rim band a few prototype pixels tall is mostly boundary: this
         is the objective closer to the band's axial extent (see :meth:`_mask_loss`).
+    mask_profile_weight : float
+        Weight of a width-profile term added to each positive's mask loss: the L1 distance between
+        the predicted and the ground-truth band's width profiles along the ground truth's long axis
+        (:func:`band_profiles`, 16 bins, inside the box), relative to the ground truth's area. 0 (the
+        reference) leaves the loss as it is, bit for bit. The profile is what the rim thickness is
+        measured from: a mask whose width is right in every bin scores 0 however its pixels sit.
     """
 
     def __init__(
@@ -110,6 +162,7 @@ class SegmentationLoss:
         beta: float = 6.0,
         skip_empty_masks: bool = False,
         mask_boundary_weight: float = 0.0,
+        mask_profile_weight: float = 0.0,
     ):
         self.num_classes = int(num_classes)
         self.strides = [float(s) for s in strides]
@@ -121,6 +174,9 @@ class SegmentationLoss:
         self.mask_boundary_weight = float(mask_boundary_weight)
         if not self.mask_boundary_weight >= 0.0:
             raise ValueError(f"mask_boundary_weight must be >= 0, got {mask_boundary_weight!r}")
+        self.mask_profile_weight = float(mask_profile_weight)
+        if not self.mask_profile_weight >= 0.0:
+            raise ValueError(f"mask_profile_weight must be >= 0, got {mask_profile_weight!r}")
 
     @classmethod
     def from_model(cls, model: nn.Module, **kwargs) -> SegmentationLoss:
@@ -261,6 +317,8 @@ class SegmentationLoss:
         area; the result is summed and divided by the number of positives. With
         ``mask_boundary_weight`` ``w > 0`` a positive's loss is instead the mean over its box with
         weight ``1 + w`` on the boundary pixels of its ground truth (:func:`boundary_pixels`).
+        With ``mask_profile_weight`` ``λ > 0`` each positive's loss gains ``λ`` times the relative L1
+        distance of its width profile (:func:`band_profiles`) to the ground truth's.
         """
         _, _, mh, mw = proto.shape
         if masks.shape[-2:] != (mh, mw):
@@ -284,6 +342,10 @@ class SegmentationLoss:
                 per = (pix * w * inside).sum((1, 2)) / (w * inside).sum((1, 2)).clamp(min=1.0)
             else:
                 per = crop_mask(pix, boxes_map[i][fg]).mean((1, 2)) / area_norm[i][fg].clamp(min=1e-9)
+            if self.mask_profile_weight > 0.0:
+                prob = crop_mask(torch.sigmoid(logits), boxes_map[i][fg])
+                pred_p, gt_p = band_profiles(prob, gt)
+                per = per + self.mask_profile_weight * (pred_p - gt_p).abs().sum(1) / gt_p.sum(1).clamp(min=1.0)
             if self.skip_empty_masks:
                 # a thin instance (a rim seen almost edge-on) can vanish from the 1/4-resolution
                 # target; training its coefficients towards an empty mask teaches "predict nothing"

@@ -114,7 +114,8 @@ def train(config: TrainConfig | dict | str | Path, *, stop_after_epochs: int | N
             p.requires_grad_(False)
     criterion = SegmentationLoss.from_model(model, box_gain=cfg.box, cls_gain=cfg.cls, dfl_gain=cfg.dfl,
                                             skip_empty_masks=cfg.skip_empty_masks,
-                                            mask_boundary_weight=cfg.mask_boundary_weight)
+                                            mask_boundary_weight=cfg.mask_boundary_weight,
+                                            mask_profile_weight=cfg.mask_profile_weight)
 
     # what the run resolves, then the optimizer, EMA and loss scaler it uses
     res = resolve_training(cfg, n_train=len(dataset), val=val, init_weights_sha256=init_sha, previous=previous)

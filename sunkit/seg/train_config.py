@@ -137,6 +137,9 @@ class TrainConfig:
     mask_boundary_weight : float
         Extra weight of the ground truth's boundary pixels in the mask loss (0: the plain loss;
         see :class:`sunkit.seg.loss.SegmentationLoss`).
+    mask_profile_weight : float
+        Weight of the band width-profile term of the mask loss (0: the plain loss; see
+        :class:`sunkit.seg.loss.SegmentationLoss`).
     depth_channel : bool
         Train a four-channel model: each image's depth (its ``samples.csv`` row's ``depth`` and
         ``intrinsics``) becomes a fourth input channel (:mod:`sunkit.seg.depth_channel`). With
@@ -194,6 +197,7 @@ class TrainConfig:
     init_classes: tuple[int, ...] | None = None
     skip_empty_masks: bool = False
     mask_boundary_weight: float = 0.0
+    mask_profile_weight: float = 0.0
     depth_channel: bool = False
     save_period: int | None = None
 
