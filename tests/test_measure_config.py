@@ -24,8 +24,12 @@ def test_measure_config_rejects_negative_min_curve_points():
 def test_for_masks_gives_each_mask_source_its_defaults(tmp_path):
     from sunkit.measure.config import load_config
 
-    assert MeasureConfig.for_masks("model") == MeasureConfig()
+    model = MeasureConfig.for_masks("model")
+    # a model's masks: the class defaults but for the boundary constants of the uncertainty budget
+    assert model.replace(u_edge_disc_px=MeasureConfig().u_edge_disc_px,
+                         u_edge_band_px=MeasureConfig().u_edge_band_px) == MeasureConfig()
     labels = MeasureConfig.for_masks("labels")
+    assert model.u_edge_disc_px > labels.u_edge_disc_px and model.u_edge_band_px > labels.u_edge_band_px
     assert labels.disc_axis_sparse and not MeasureConfig().disc_axis_sparse
     assert MeasureConfig.for_masks("labels", erode_px=1).erode_px == 1
     with pytest.raises(ValidationError, match="for_masks"):
@@ -34,7 +38,8 @@ def test_for_masks_gives_each_mask_source_its_defaults(tmp_path):
     path.write_text("erode_px: 1\ndiameter_range_mm: [40, 300]\n")
     assert load_config(path, masks="labels") == MeasureConfig.for_masks("labels", erode_px=1,
                                                                           diameter_range_mm=(40.0, 300.0))
-    assert load_config(path) == load_config(path, masks="model")
+    assert load_config(path, masks="model") == MeasureConfig.for_masks("model", erode_px=1,
+                                                                         diameter_range_mm=(40.0, 300.0))
     path.write_text("disc_axis_sparse: false\n")
     assert not load_config(path, masks="labels").disc_axis_sparse
     path.write_text("no_such_field: 1\n")

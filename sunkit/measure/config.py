@@ -182,10 +182,11 @@ class MeasureConfig:
     u_edge_disc_px : float
         Uncertainty budget (:mod:`sunkit.measure.uncertainty`): standard uncertainty of the disc
         outline's position at each end of a front view's diameter, pixels (boundary localisation;
-        times the pixel footprint z / fx, mm).
+        times the pixel footprint z / fx, mm). 0.12 for label masks; a model's masks
+        (:meth:`for_masks`) 1.0, where the model places the outline.
     u_edge_band_px : float
         Budget: standard uncertainty of each of the band's boundary curves (and of the side
-        silhouette's edges), pixels.
+        silhouette's edges), pixels. 0.6 for label masks; a model's masks 4.0.
     u_depth_corr_px : float
         Budget: pixels over which depth noise is correlated (N interior points average it down by
         √(u_depth_corr_px / N)); 25, a 5 x 5 stereo matching window.
@@ -321,9 +322,12 @@ class MeasureConfig:
         ----------
         masks : {"labels", "model"}
             Label masks (annotations: the outlines are where they are drawn) turn on
-            ``disc_axis_sparse`` and off ``stray_drop_no_depth``; a model's masks keep the class
-            defaults (its side-view disc mask is too loose for a normal from scattered depth, and
-            its specks on the sky are errors; ``benchmarks/measurement.md``).
+            ``disc_axis_sparse`` and off ``stray_drop_no_depth``, with the class defaults'
+            uncertainty constants; a model's masks keep those class defaults (its side-view disc
+            mask is too loose for a normal from scattered depth, and its specks on the sky are
+            errors) but place their outlines less exactly than a label: their boundary constants
+            ``u_edge_disc_px`` 1.0 and ``u_edge_band_px`` 4.0 px were chosen on model-mask tuning
+            runs (``benchmarks/measurement.md``, "A model's masks").
         **changes
             Fields to set on top.
         """
@@ -334,7 +338,7 @@ class MeasureConfig:
 
 _MASK_DEFAULTS: dict[str, dict[str, Any]] = {
     "labels": {"disc_axis_sparse": True, "stray_drop_no_depth": False},
-    "model": {},
+    "model": {"u_edge_disc_px": 1.0, "u_edge_band_px": 4.0},
 }
 """What :meth:`MeasureConfig.for_masks` changes from the class defaults, per mask source."""
 

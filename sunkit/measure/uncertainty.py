@@ -5,8 +5,11 @@ terms below, each itself a standard uncertainty in mm computed from what that vi
 depth, its pixel footprint, its residuals), never from a reference. The constants that scale the
 terms are fields of :class:`sunkit.measure.MeasureConfig` (``u_*``); they were fixed on a tuning
 set of synthetic plants measured from label masks, so that the truth lies within ±2u for 90-98 %
-of the plants (``benchmarks/measurement.md``, "Uncertainty per number"). The budget is that of the
-geometry given the masks: a segmentation model's own mask error is not in it.
+of the plants (``benchmarks/measurement.md``, "Uncertainty per number"). A segmentation model's
+masks place their outlines less exactly than labels: ``MeasureConfig.for_masks("model")`` gives
+the two boundary terms their own constants (1.0 px on the disc, 4.0 px on the band; the values
+quoted below are the label masks'), chosen the same way on the same plants measured with the
+shipped models (``benchmarks/measurement.md``, "A model's masks").
 
 Front view, diameter D (the major axis of the ellipse fitted to the outer disc outline):
 
