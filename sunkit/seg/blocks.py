@@ -373,17 +373,35 @@ class Proto(nn.Module):
     """Mask prototypes: 3x3 conv, 2x transposed conv (bias, no BN/act), 3x3 conv, 1x1 conv (SiLU).
 
     Shapes: ``(B, c1, H, W) -> (B, c2, 2H, 2W)``.
+
+    With ``fine > 0`` (the edge model's option, :class:`sunkit.seg.model.SegModel` ``proto_skip``)
+    the prototypes also see a finer feature map ``(B, fine, 2H, 2W)`` (the backbone's stride-4
+    level): the upsampled features and it, concatenated, pass a 3x3 conv and a 1x1 conv whose output
+    is added to the prototypes. That 1x1 conv starts at zero, so a model started from one without
+    the skip gives that model's outputs until training moves it.
     """
 
-    def __init__(self, c1: int, c_: int = 256, c2: int = 32) -> None:
+    def __init__(self, c1: int, c_: int = 256, c2: int = 32, *, fine: int = 0) -> None:
         super().__init__()
         self.cv1 = Conv(c1, c_, 3)
         self.upsample = nn.ConvTranspose2d(c_, c_, 2, 2, 0, bias=True)
         self.cv2 = Conv(c_, c_, 3)
         self.cv3 = Conv(c_, c2, 1)
+        self.fine = int(fine)
+        if self.fine:
+            self.fine1 = Conv(c_ + self.fine, c_, 3)
+            self.fine2 = nn.Conv2d(c_, c2, 1)
+            nn.init.zeros_(self.fine2.weight)
+            nn.init.zeros_(self.fine2.bias)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.cv3(self.cv2(self.upsample(self.cv1(x))))
+    def forward(self, x: torch.Tensor, fine: torch.Tensor | None = None) -> torch.Tensor:
+        y = self.cv2(self.upsample(self.cv1(x)))
+        out = self.cv3(y)
+        if self.fine:
+            if fine is None:
+                raise ValueError("Proto: this prototype branch takes the stride-4 features too (fine=...)")
+            out = out + self.fine2(self.fine1(torch.cat([y, fine], 1)))
+        return out
 
 
 class DFL(nn.Module):

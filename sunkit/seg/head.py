@@ -120,6 +120,9 @@ class SegmentHead(nn.Module):
         Strides of P3, P4, P5 in input pixels.
     reg_max : int
         DFL bins per box side.
+    proto_fine : int
+        Channels of the stride-4 features the prototypes also read (0: none, the reference head;
+        see :class:`sunkit.seg.blocks.Proto`).
     """
 
     def __init__(
@@ -131,6 +134,7 @@ class SegmentHead(nn.Module):
         ch: Sequence[int] = (64, 128, 256),
         strides: Sequence[float] = (8.0, 16.0, 32.0),
         reg_max: int = 16,
+        proto_fine: int = 0,
     ) -> None:
         super().__init__()
         if nc < 1:
@@ -148,7 +152,7 @@ class SegmentHead(nn.Module):
         self.cv2 = nn.ModuleList(self._box_branch(x, c2) for x in ch)
         self.cv3 = nn.ModuleList(self._cls_branch(x, c3) for x in ch)
         self.cv4 = nn.ModuleList(self._mask_branch(x, c4) for x in ch)
-        self.proto = Proto(ch[0], npr, nm)
+        self.proto = Proto(ch[0], npr, nm, fine=proto_fine)
         self.dfl = DFL(reg_max)
         self.bias_init()
 
@@ -182,7 +186,8 @@ class SegmentHead(nn.Module):
         Parameters
         ----------
         x : sequence of Tensor
-            ``[B, ch[i], H_i, W_i]`` for the three levels.
+            ``[B, ch[i], H_i, W_i]`` for the three levels, then (with ``proto_fine``) the stride-4
+            features ``[B, proto_fine, 2 H_0, 2 W_0]`` the prototypes also read.
         raw : bool, optional
             Return the training outputs (True) or the decoded outputs (False); default follows
             ``self.training``.
@@ -196,7 +201,7 @@ class SegmentHead(nn.Module):
         if raw is None:
             raw = self.training
         b = x[0].shape[0]
-        proto = self.proto(x[0])  # [B, nm, 2H0, 2W0]
+        proto = self.proto(x[0], x[self.nl] if len(x) > self.nl else None)  # [B, nm, 2H0, 2W0]
         mc = torch.cat([self.cv4[i](x[i]).view(b, self.nm, -1) for i in range(self.nl)], 2)  # [B, nm, A]
         feats = [torch.cat((self.cv2[i](x[i]), self.cv3[i](x[i])), 1) for i in range(self.nl)]
         if raw:

@@ -167,6 +167,8 @@ class SegModel(nn.Module):
         Key of :data:`SCALES`.
     in_channels : {3, 4}
         Input channels: 3 (RGB) or 4 (RGB + the depth channel of :mod:`sunkit.seg.depth_channel`).
+    proto_skip : bool
+        The prototypes also read the stride-4 features (see :func:`build_model`).
 
     Notes
     -----
@@ -174,7 +176,8 @@ class SegModel(nn.Module):
     See the module docstring for the forward interface.
     """
 
-    def __init__(self, spec: VariantSpec, *, num_classes: int = 2, scale: str = "n", in_channels: int = 3) -> None:
+    def __init__(self, spec: VariantSpec, *, num_classes: int = 2, scale: str = "n", in_channels: int = 3,
+                 proto_skip: bool = False) -> None:
         super().__init__()
         if in_channels not in (3, 4):
             raise ModelError(f"in_channels must be 3 (RGB) or 4 (RGB + depth), got {in_channels!r}")
@@ -188,6 +191,7 @@ class SegModel(nn.Module):
         self.scale = scale
         self.num_classes = int(num_classes)
         self.in_channels = int(in_channels)
+        self.proto_skip = bool(proto_skip)
         self.reg_max = 16
         self.num_masks = 32
         ch = sc.ch
@@ -229,7 +233,8 @@ class SegModel(nn.Module):
         self.layers = nn.ModuleList(layers)
         head_cls = LADHSegmentHead if spec.head == "ladh" else SegmentHead
         self.head = head_cls(
-            self.num_classes, nm=self.num_masks, npr=ch(256), ch=(p3, p4, p5), reg_max=self.reg_max
+            self.num_classes, nm=self.num_masks, npr=ch(256), ch=(p3, p4, p5), reg_max=self.reg_max,
+            proto_fine=c2_ if self.proto_skip else 0,
         )
         self.fused = False
 
@@ -239,11 +244,12 @@ class SegModel(nn.Module):
         return self.head.stride
 
     def forward_features(self, x: torch.Tensor) -> list[torch.Tensor]:
-        """Backbone + neck: ``[B, in_channels, H, W] -> [P3 [B, c, H/8, W/8], P4 [.., H/16, ..], P5 [.., H/32, ..]]``."""
+        """Backbone + neck: ``[B, in_channels, H, W] -> [P3 [B, c, H/8, W/8], P4 [.., H/16, ..], P5 [.., H/32, ..]]``,
+        then, with ``proto_skip``, the stride-4 features ``[B, c, H/4, W/4]`` (layer 2) the prototypes read."""
         m = self.layers
         x = m[1](m[0](x))
-        x = m[2](x)
-        x = m[3](x)
+        x2 = m[2](x)  # stride 4
+        x = m[3](x2)
         x4 = m[4](x)  # stride 8
         x6 = m[6](m[5](x4))  # stride 16
         x10 = m[10](m[9](m[8](m[7](x6))))  # stride 32
@@ -251,7 +257,7 @@ class SegModel(nn.Module):
         x16 = m[16](m[15]([m[14](x13), x4]))  # P3
         x19 = m[19](m[18]([m[17](x16), x13]))  # P4
         x22 = m[22](m[21]([m[20](x19), x10]))  # P5
-        return [x16, x19, x22]
+        return [x16, x19, x22, x2] if self.proto_skip else [x16, x19, x22]
 
     def forward(self, x: torch.Tensor, *, raw: bool | None = None):
         """Run the network; see the module docstring for the outputs in train / eval mode.
@@ -278,7 +284,7 @@ class SegModel(nn.Module):
 
 
 def build_model(variant: str = "mbla-yolo", *, num_classes: int = 2, scale: str | None = None,
-                in_channels: int = 3) -> SegModel:
+                in_channels: int = 3, proto_skip: bool = False) -> SegModel:
     """Build a registered segmentation model with freshly initialised weights.
 
     Parameters
@@ -291,6 +297,9 @@ def build_model(variant: str = "mbla-yolo", *, num_classes: int = 2, scale: str 
         Model size; default ``"n"``.
     in_channels : {3, 4}
         3: RGB input ``[B, 3, H, W]``; 4: RGB + depth channel ``[B, 4, H, W]``.
+    proto_skip : bool
+        The prototypes also read the backbone's stride-4 features (:class:`sunkit.seg.blocks.Proto`,
+        ``fine``): finer band outlines for the edge model. Off: the paper's architecture.
 
     Returns
     -------
@@ -304,4 +313,5 @@ def build_model(variant: str = "mbla-yolo", *, num_classes: int = 2, scale: str 
     """
     if variant not in VARIANTS:
         raise ModelError(f"unknown variant {variant!r}; expected one of {list(VARIANTS)}")
-    return SegModel(VARIANTS[variant], num_classes=num_classes, scale=scale or "n", in_channels=in_channels)
+    return SegModel(VARIANTS[variant], num_classes=num_classes, scale=scale or "n", in_channels=in_channels,
+                    proto_skip=proto_skip)

@@ -107,7 +107,7 @@ def train(config: TrainConfig | dict | str | Path, *, stop_after_epochs: int | N
     if cfg.val and not val:
         log.warning("%s: no labelled rows with split 'val'; training without validation", cfg.data)
     model = build_model(cfg.variant, num_classes=nc, scale=cfg.model_scale,
-                        in_channels=4 if cfg.depth_channel else 3).to(device)
+                        in_channels=4 if cfg.depth_channel else 3, proto_skip=cfg.proto_skip).to(device)
     init_sha = _load_init_weights(model, cfg, nc) if cfg.init_weights and not cfg.resume else None
     for name, p in model.named_parameters():
         if ".dfl" in name or name.startswith("dfl"):
@@ -359,12 +359,19 @@ def _load_init_weights(model: nn.Module, cfg: TrainConfig, nc: int) -> str:
             f"{init_meta.get('num_classes')} classes (init_classes {_as_list(cfg.init_classes)}); "
             f"this run is {cfg.variant} with {nc}"
         )
-    state = init_model.float().state_dict()
+    state = _with_new_skip(init_model.float().state_dict(), model.state_dict())
     if cfg.init_classes is not None:
         state = _select_classes(state, model.state_dict(), list(cfg.init_classes), where=cfg.init_weights)
     state = _widen_input(state, model.state_dict(), where=cfg.init_weights)
     model.load_state_dict(state)
     return hash_file(path)
+
+
+def _with_new_skip(state: dict, target: dict) -> dict:
+    """``state`` with the prototype skip's tensors (``head.proto.fine*``) of ``target`` added where
+    the init model has none: the skip starts as built, its last convolution at zero."""
+    new = {k: v for k, v in target.items() if k.startswith("head.proto.fine") and k not in state}
+    return {**state, **new} if new else state
 
 
 def _widen_input(state: dict, target: dict, *, where: str) -> dict:

@@ -140,6 +140,10 @@ class TrainConfig:
     mask_profile_weight : float
         Weight of the band width-profile term of the mask loss (0: the plain loss; see
         :class:`sunkit.seg.loss.SegmentationLoss`).
+    proto_skip : bool
+        Build the model with prototypes that also read the stride-4 features
+        (:func:`sunkit.seg.model.build_model`); with ``init_weights`` of a model without them, the
+        skip starts at zero (the init model's outputs).
     depth_channel : bool
         Train a four-channel model: each image's depth (its ``samples.csv`` row's ``depth`` and
         ``intrinsics``) becomes a fourth input channel (:mod:`sunkit.seg.depth_channel`). With
@@ -198,6 +202,7 @@ class TrainConfig:
     skip_empty_masks: bool = False
     mask_boundary_weight: float = 0.0
     mask_profile_weight: float = 0.0
+    proto_skip: bool = False
     depth_channel: bool = False
     save_period: int | None = None
 

@@ -13,6 +13,7 @@ key                  meaning
 ``class_names``      names of the head classes (``["disc_surface", "disc_edge"]``)
 ``imgsz``            training image size in pixels (the default inference size)
 ``in_channels``      optional: 4 for an RGB + depth model (:mod:`sunkit.seg.depth_channel`); absent: 3
+``proto_skip``       optional: true for a model whose prototypes read the stride-4 features; absent: false
 ``train_config``     the :class:`sunkit.seg.train_config.TrainConfig` as a dict
 ``train_resolved``   what the run resolved (:class:`sunkit.seg.resolved.ResolvedTraining` as a dict)
 ``epochs``           epochs trained; ``wall_time_s`` training time; ``device`` where it ran
@@ -186,7 +187,7 @@ def _members(sources: list[str | Path], path: str | Path, key: str) -> tuple[lis
     if len(sources) < 2:
         raise ModelError(f"{path}: needs at least two weights files, got {len(sources)}")
     payloads = [_read(Path(s)) for s in sources]
-    keys = ("variant", "scale", "num_classes", "classes", "imgsz", "in_channels")
+    keys = ("variant", "scale", "num_classes", "classes", "imgsz", "in_channels", "proto_skip")
     ref = {k: payloads[0].get(k) for k in keys}
     for src, pl in zip(sources, payloads, strict=True):
         if "ensemble_states" in pl:
@@ -273,7 +274,7 @@ def load_weights(path: str | Path | None = None, *, device="cpu"):
     for states in [payload["model_state"], *payload.get("ensemble_states", [])]:
         model = build_model(
             payload["variant"], num_classes=int(payload["num_classes"]), scale=payload.get("scale", "n"),
-            in_channels=int(payload.get("in_channels", 3)),
+            in_channels=int(payload.get("in_channels", 3)), proto_skip=bool(payload.get("proto_skip", False)),
         )
         state = {k: (v.float() if v.is_floating_point() else v) for k, v in states.items()}
         try:
@@ -320,8 +321,10 @@ def checkpoint_to_weights(checkpoint: dict | str | Path) -> dict:
     res = checkpoint.get("resolved") or cfg.get("_resolved", {})
     classes = res.get("classes") or (cfg["classes"] if cfg.get("classes") is not None else [0, 1])
     depth = {"in_channels": 4} if cfg.get("depth_channel") else {}  # 3-channel files stay as they were
+    skip = {"proto_skip": True} if cfg.get("proto_skip") else {}  # files without the skip stay as they were
     return {
         **depth,
+        **skip,
         "model_state": checkpoint["ema"],
         "variant": cfg["variant"],
         "scale": cfg.get("model_scale", "n"),
