@@ -3,7 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/eval_field.py DATA --out DIR [--masks model labels] [--targets top central]
-        [--threads 1] [--edge-weights PT] [--weights PT] [--config YAML] [--samples CSV] [--[no-]centre-look] [--centre-look-deg DEG] [--[no-]join-same-head]
+        [--threads 1] [--edge-weights PT] [--weights PT] [--config YAML] [--samples CSV] [--[no-]centre-look] [--centre-look-deg DEG] [--[no-]join-same-head] [--[no-]rechoose-ambiguous]
 
 For each mask source and (with model masks) each ``PredictConfig.target``, runs ``sunkit measure
 DATA/samples.csv --masks M [--target T] --out DIR/M_T`` and scores ``plants.csv`` against
@@ -81,6 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--samples", type=Path, default=None, help="manifest to measure (default: DATA/samples.csv)")
     p.add_argument("--centre-look", action=argparse.BooleanOptionalAction, default=None,
                    help="PredictConfig.centre_look (model masks; default: the predictor's)")
+    p.add_argument("--rechoose-ambiguous", action=argparse.BooleanOptionalAction, default=None,
+                   help="PredictConfig.rechoose_ambiguous (model masks; default: the predictor's)")
     p.add_argument("--centre-look-deg", type=float, default=None,
                    help="PredictConfig.centre_look_deg (model masks; default: the predictor's)")
     p.add_argument("--join-same-head", action=argparse.BooleanOptionalAction, default=None,
@@ -99,7 +101,8 @@ def main(argv: list[str] | None = None) -> int:
                 if masks == "model":
                     cmd += ["--target", target] + (["--edge-weights", ns.edge_weights] if ns.edge_weights else [])
                     cmd += ["--weights", ns.weights] if ns.weights else []
-                    for flag, on in (("centre-look", ns.centre_look), ("join-same-head", ns.join_same_head)):
+                    for flag, on in (("centre-look", ns.centre_look), ("join-same-head", ns.join_same_head),
+                                     ("rechoose-ambiguous", ns.rechoose_ambiguous)):
                         cmd += [] if on is None else [f"--{flag}" if on else f"--no-{flag}"]
                     cmd += [] if ns.centre_look_deg is None else ["--centre-look-deg", str(ns.centre_look_deg)]
                 subprocess.run(cmd, check=False, cwd=ROOT)

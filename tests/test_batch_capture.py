@@ -147,3 +147,26 @@ def test_measure_capture_model_masks_of_the_wrong_shape_raise(dataset, monkeypat
     color, depth, intr, _ = _files(dataset, "p1_front")
     with pytest.raises(MeasurementError, match="model masks have shape"):
         measure_capture(color, depth, intr, plant_id="p1", view="front", masks="model", weights="w.pt")
+
+
+def test_the_plant_level_second_opinion_is_not_part_of_a_captures_fingerprint(dataset, tmp_path, monkeypatch):
+    from sunkit.batch import rechoose
+    from sunkit.seg.predict_config import PredictConfig
+
+    predict = pytest.importorskip("sunkit.seg.predict")
+    monkeypatch.setattr(predict, "load_predictor", _ColourPredictor)
+    monkeypatch.setattr(capture, "_PREDICTORS", {})
+    weights = tmp_path / "model.pt"
+    weights.write_bytes(b"not really weights")
+    out = tmp_path / "out"
+    run_measure(dataset, out, progress=False, masks="model", weights=weights)
+    seen = []
+    monkeypatch.setattr(rechoose, "rechoose_ambiguous", lambda out, manifest, full, *a, **k: seen.append(1) or full)
+    calls = []
+    real = capture._capture_masks
+    monkeypatch.setattr(capture, "_capture_masks", lambda *a, **k: calls.append(1) or real(*a, **k))
+    run_measure(dataset, out, progress=False, masks="model", weights=weights, resume=True,
+                predict=PredictConfig(rechoose_ambiguous=True))
+    assert calls == [] and seen == [1]  # every capture reused; the plant-level step ran
+    record = json.loads((out / "provenance.json").read_text())
+    assert record["parameters"]["predict_config"]["rechoose_ambiguous"] is True

@@ -198,21 +198,22 @@ def test_boundary_pixels_one_pixel_either_side_of_the_outline():
     assert full.sum() == 0  # a mask that fills the frame has no outline
 
 
-def test_loss_boundary_weight_zero_is_the_plain_loss_and_weighting_changes_only_the_mask_term():
+@pytest.mark.parametrize("option, value", [("mask_boundary_weight", 4.0), ("mask_profile_weight", 1.0)])
+def test_a_mask_loss_option_at_zero_is_the_plain_loss_and_changes_only_the_mask_term(option, value):
     plain = SegmentationLoss(num_classes=2, strides=[8, 16, 32])
-    zero = SegmentationLoss(num_classes=2, strides=[8, 16, 32], mask_boundary_weight=0.0)
-    weighted = SegmentationLoss(num_classes=2, strides=[8, 16, 32], mask_boundary_weight=4.0)
+    zero = SegmentationLoss(num_classes=2, strides=[8, 16, 32], **{option: 0.0})
+    weighted = SegmentationLoss(num_classes=2, strides=[8, 16, 32], **{option: value})
     _, a = plain(_fake_preds(2, 2), _one_box_batch())
     _, b = zero(_fake_preds(2, 2), _one_box_batch())
-    _, c = weighted(_fake_preds(2, 2), _one_box_batch())
+    preds = _fake_preds(2, 2)
+    total, c = weighted(preds, _one_box_batch())
     assert torch.equal(a, b)
     assert torch.allclose(a[[0, 2, 3]], c[[0, 2, 3]])
     assert torch.isfinite(c).all() and c[1] > 0 and not torch.isclose(a[1], c[1])
-
-
-def test_loss_boundary_weight_rejects_negative():
-    with pytest.raises(ValueError, match="mask_boundary_weight"):
-        SegmentationLoss(num_classes=2, strides=[8, 16, 32], mask_boundary_weight=-1.0)
+    total.backward()
+    assert preds[2].grad is not None and preds[2].grad.abs().sum() > 0
+    with pytest.raises(ValueError, match=option):
+        SegmentationLoss(num_classes=2, strides=[8, 16, 32], **{option: -1.0})
 
 
 def test_band_profiles_sum_the_band_width_along_its_long_axis():
@@ -234,20 +235,3 @@ def test_band_profiles_sum_the_band_width_along_its_long_axis():
     assert torch.allclose(band_profiles(tall.clone(), tall, bins=8)[1], gt_p)
     empty = band_profiles(torch.rand(1, 5, 5), torch.zeros(1, 5, 5), bins=4)[1]
     assert torch.equal(empty, torch.zeros(1, 4))
-
-
-def test_loss_profile_weight_zero_is_the_plain_loss_and_weighting_changes_only_the_mask_term():
-    plain = SegmentationLoss(num_classes=2, strides=[8, 16, 32])
-    zero = SegmentationLoss(num_classes=2, strides=[8, 16, 32], mask_profile_weight=0.0)
-    weighted = SegmentationLoss(num_classes=2, strides=[8, 16, 32], mask_profile_weight=1.0)
-    _, a = plain(_fake_preds(2, 2), _one_box_batch())
-    _, b = zero(_fake_preds(2, 2), _one_box_batch())
-    preds = _fake_preds(2, 2)
-    total, c = weighted(preds, _one_box_batch())
-    assert torch.equal(a, b)
-    assert torch.allclose(a[[0, 2, 3]], c[[0, 2, 3]])
-    assert c[1] > a[1]  # the profile term only adds
-    total.backward()
-    assert preds[2].grad is not None and preds[2].grad.abs().sum() > 0
-    with pytest.raises(ValueError, match="mask_profile_weight"):
-        SegmentationLoss(num_classes=2, strides=[8, 16, 32], mask_profile_weight=-1.0)

@@ -172,3 +172,21 @@ def test_choose_target_looks_at_the_middle_only_when_the_whole_image_does_not_se
     assert pool is res and choice.index == 0
     with pytest.raises(ValidationError, match="centre_look_deg"):
         TargetRule(centre_look_deg=-1)
+
+
+def test_the_runner_up_is_the_head_the_choice_ranked_second():
+    from sunkit.seg.target import choose_runner_up, choose_target
+
+    # the nearer head wins by 2.4 deg of depth cost (ambiguous); its runner-up is the deeper one
+    res, depth = _scene([(100, 90, 150, 150, 900.0, 0.9), (170, 90, 220, 150, 1500.0, 0.8)])
+    first, pool = choose_target(res, depth, FX, FY, CX, CY)
+    second, rest = choose_runner_up(res, depth, FX, FY, CX, CY)
+    assert pool.boxes[first.index].tolist() == [100, 90, 150, 150]
+    assert rest.boxes[second.index].tolist() == [170, 90, 220, 150] and len(rest.scores) == 1
+    # two heads that cannot be told apart: the choice fails, and so does its runner-up
+    tie, depth = _scene([(100, 90, 150, 150, 900.0, 0.9), (170, 90, 220, 150, 900.0, 0.8)])
+    with pytest.raises(MeasurementError, match="cannot be told apart"):
+        choose_runner_up(tie, depth, FX, FY, CX, CY)
+    # one head only: no runner-up
+    one, depth = _scene([(130, 90, 190, 150, 900.0, 0.9)])
+    assert choose_runner_up(one, depth, FX, FY, CX, CY)[0].index is None

@@ -15,16 +15,16 @@ import logging
 import os
 import threading
 import traceback
-from functools import partial
 from typing import Any
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
 from sunkit import measure
+from sunkit.batch.heads import model_masks, with_heads
 from sunkit.batch.shards import SHARD_SCHEMA, to_jsonable
 from sunkit.errors import DataFileError, MeasurementError, SunkitError, ValidationError
-from sunkit.io import Capture, LabelInstance, mask_outlines_px, rasterize_labels, read_capture, read_labels
+from sunkit.io import LabelInstance, mask_outlines_px, rasterize_labels, read_capture, read_labels
 from sunkit.measure.config import MeasureConfig
 from sunkit.measure.results import ViewMeasurement
 from sunkit.seg.predict_config import PredictConfig
@@ -118,6 +118,7 @@ def measure_capture(
     polygons: bool = False,
     predict: PredictConfig | None = None,
     device: str = "cpu",
+    runner_up: bool = False,
 ) -> ViewMeasurement:
     """Measure one capture from its files (one manifest row), raising on unusable input.
 
@@ -144,6 +145,9 @@ def measure_capture(
         Predictor settings for ``masks="model"`` (default: the deployed ones).
     device : str, keyword-only
         Torch device of the model for ``masks="model"``.
+    runner_up : bool, keyword-only
+        With model masks and the ``central`` target, measure the runner-up of the target choice
+        (:func:`sunkit.seg.target.choose_runner_up`) instead of its choice.
 
     Returns
     -------
@@ -162,64 +166,16 @@ def measure_capture(
     """
     capture, mask_stack, outlines, heads = _capture_masks(
         color, depth, intrinsics, labels, plant_id=plant_id, view=view, masks=masks, weights=weights,
-        polygons=polygons, predict=predict, device=device)
+        polygons=polygons, predict=predict, device=device, runner_up=runner_up)
     # looked up on the package at call time, so a replaced sunkit.measure.measure_view is used
-    return _with_heads(measure.measure_view(capture, mask_stack, view=view, config=config, polygons=outlines), heads)
-
-
-def _model_masks(predictor: Any, capture: Capture, view: str) -> tuple[np.ndarray, dict | None]:
-    """The capture's ``(2, H, W)`` model masks and what the first pass saw: ``{"n_heads": int,
-    "ambiguous": bool}`` (None from a predictor without a zooming first pass). With
-    ``PredictConfig.target="central"`` the masks are the target head's (:mod:`sunkit.seg.target`)."""
-    cfg = getattr(predictor, "config", None)  # a stand-in predictor may have none
-    if cfg is None or not cfg.zoom:
-        extra = {"depth_mm": capture.depth_mm()} if getattr(predictor, "needs_depth", False) else {}
-        return np.asarray(predictor.predict(capture.color, view=view, **extra).masks), None
-    from sunkit.seg.target import TargetRule, choose_target, distinct_heads, select_target_instances
-
-    rule = TargetRule(conf=cfg.conf, centre_look_deg=cfg.centre_look_deg)
-    look = partial(predictor.centre_look_pass, capture.color) if cfg.centre_look and hasattr(
-        predictor, "centre_look_pass") else None
-    depth_mm = capture.depth_mm()
-    central = cfg.target == "central"
-    pinhole = (capture.intrinsics.fx, capture.intrinsics.fy, capture.intrinsics.cx, capture.intrinsics.cy)
-    seen: list = []
-
-    def choose(first):
-        if not central:  # target "top": count the heads, zoom on the top detection
-            seen.append(len(distinct_heads(first, depth_mm, pinhole, rule)))
-            return None
-        head, pool = choose_target(first, depth_mm, *pinhole, rule, look)
-        seen.append(head)
-        if head.index is not None and cfg.join_same_head:
-            return head.zoom_box(pool)
-        return head.index if pool is first else pool.head_box(index=head.index)
-
-    extra = {"depth_mm": depth_mm} if getattr(predictor, "needs_depth", False) else {}
-    result = predictor.predict(capture.color, view=view, choose=choose, **extra)
-    if not central:
-        return np.asarray(result.masks), {"n_heads": seen[0], "ambiguous": False}
-    head = seen[0]
-    masks = result.masks if head.index is None else select_target_instances(result, head, depth_mm)[0]
-    return np.asarray(masks), {"n_heads": head.n_heads, "ambiguous": head.ambiguous}
-
-
-def _with_heads(measurement: ViewMeasurement, heads: dict | None) -> ViewMeasurement:
-    """``measurement`` with the first pass's head count and, when the target was a close call, the
-    flag ``target_ambiguous``."""
-    if heads is None:
-        return measurement
-    flags = [f for f in measurement.flags.split(";") if f]
-    if heads["ambiguous"] and "target_ambiguous" not in flags:
-        flags.append("target_ambiguous")
-    return dataclasses.replace(measurement, n_heads=int(heads["n_heads"]), flags=";".join(flags))
+    return with_heads(measure.measure_view(capture, mask_stack, view=view, config=config, polygons=outlines), heads)
 
 
 def _capture_masks(color, depth, intrinsics, labels, *, plant_id: str, view: str, masks: str, weights,
-                   polygons: bool, predict: PredictConfig | None, device: str):
+                   polygons: bool, predict: PredictConfig | None, device: str, runner_up: bool = False):
     """The capture, its ``(2, H, W)`` class masks, the label outlines (or None) and the heads the
-    model saw (:func:`_model_masks`; None with label masks) of :func:`measure_capture`: everything
-    before the geometry."""
+    model saw (:func:`sunkit.batch.heads.model_masks`; None with label masks) of
+    :func:`measure_capture`: everything before the geometry."""
     heads = None
     capture = read_capture(color, depth, intrinsics, plant_id=plant_id, view=view)
     if not capture.depth.any():
@@ -236,7 +192,7 @@ def _capture_masks(color, depth, intrinsics, labels, *, plant_id: str, view: str
     elif masks == "model":
         # (C, H, W) bool; measure_view makes its own bool copy, so no conversion here
         predictor = _predictor(None if weights is None else str(weights), predict, device)
-        mask_stack, heads = _model_masks(predictor, capture, view)
+        mask_stack, heads = model_masks(predictor, capture, view, runner_up=runner_up)
         if mask_stack.shape != (2, height, width):
             raise MeasurementError(
                 f"{color}: model masks have shape {mask_stack.shape}, expected (2, {height}, {width})"
@@ -276,6 +232,8 @@ class MeasureTask:
     clouds_dir : str or None
         Also write the capture's clouds as PLY files into this folder
         (:func:`sunkit.cloud.export.write_clouds`, stem the row number); not part of the fingerprint.
+    runner_up : bool
+        Measure the target choice's runner-up head (:mod:`sunkit.batch.rechoose`).
     """
 
     row: int
@@ -293,6 +251,7 @@ class MeasureTask:
     predict: PredictConfig | None = None
     device: str = "cpu"
     clouds_dir: str | None = None
+    runner_up: bool = False
 
 
 def failed_record(plant_id: str, view: str, error: str) -> dict[str, Any]:
@@ -399,7 +358,7 @@ def prepare_task(task: MeasureTask) -> PreparedCapture:
         capture, masks, outlines, heads = _capture_masks(
             task.color, task.depth, task.intrinsics, task.labels or None, plant_id=task.plant_id,
             view=task.view, masks=task.masks, weights=task.weights, polygons=task.polygons,
-            predict=task.predict, device=task.device)
+            predict=task.predict, device=task.device, runner_up=task.runner_up)
     except Exception as exc:  # noqa: BLE001 - a bad input or a bug fails its row only
         error, tb = _failure(task, exc)
         return PreparedCapture(error=error, traceback=tb)
@@ -430,9 +389,9 @@ def finish_task(task: MeasureTask, prepared: PreparedCapture) -> dict[str, Any]:
     else:
         try:
             # looked up on the package at call time, so a replaced sunkit.measure.measure_view is used
-            measurement = _with_heads(measure.measure_view(prepared.capture, prepared.masks, view=task.view,
-                                                           config=task.config, polygons=prepared.outlines),
-                                      prepared.heads)
+            measurement = with_heads(measure.measure_view(prepared.capture, prepared.masks, view=task.view,
+                                                          config=task.config, polygons=prepared.outlines),
+                                     prepared.heads)
         except Exception as exc:  # noqa: BLE001 - a bad input or a bug fails its row only
             error, tb = _failure(task, exc)
             record = failed_record(task.plant_id, task.view, error)

@@ -228,8 +228,10 @@ def run_measure(
         "config": cfg.to_dict(),
         "polygons": bool(polygons) if masks == "labels" else False,
     }
+    predict_cfg = predict or PredictConfig()
     if masks == "model":  # what the predictor does is part of each capture's result
-        common["predict"] = (predict or PredictConfig()).to_dict()
+        # the plant-level second opinion is not: a capture's shard is the same with it or without it
+        common["predict"] = {k: v for k, v in predict_cfg.to_dict().items() if k != "rechoose_ambiguous"}
         common["device"] = device
     provenance = {
         "input_hashes": {"manifest": hash_files([samples_csv]), "captures": hashes},
@@ -243,7 +245,7 @@ def run_measure(
             "polygons": common["polygons"],
             "code_sha256": common["code_sha256"],
             "measure_config": common["config"],
-            "predict_config": common.get("predict"),
+            "predict_config": predict_cfg.to_dict() if masks == "model" else None,
             "device": device if masks == "model" else None,
             "threads": int(threads) if workers == 1 and not scheduler else None,
         },
@@ -282,6 +284,10 @@ def run_measure(
         )
 
     full = gather_records(out, manifest, records, fingerprints, transient, failed_record=failed_record)
+    if masks == "model" and predict_cfg.rechoose_ambiguous and predict_cfg.target == "central":
+        from sunkit.batch.rechoose import rechoose_ambiguous
+
+        full = rechoose_ambiguous(out, manifest, full, fingerprints, make_task, fuse=fuse)
     views, plants = build_tables(full, manifest, fuse=fuse)
     write_tables(out, views, plants)  # views.csv, plants.csv, observations.csv
     provenance["extra"] = {

@@ -41,11 +41,13 @@ __all__ = [
     "hash_sources",
     "plan_rows",
     "prepare_out_dir",
+    "read_shard",
     "read_shards",
     "record_results",
     "row_fingerprint",
     "to_jsonable",
     "write_atomic",
+    "write_row_geometry",
     "write_geometry_files",
     "write_shard",
 ]
@@ -154,7 +156,7 @@ def read_shards(out_dir: str | os.PathLike[str], *, geometry: bool = True) -> di
     if not shard_dir.is_dir():
         return shards
     for path in sorted(shard_dir.glob("*.json")):
-        payload = _read_shard(path)
+        payload = read_shard(path)
         if payload is not None:
             if not geometry:
                 payload.pop("geometry", None)
@@ -162,7 +164,7 @@ def read_shards(out_dir: str | os.PathLike[str], *, geometry: bool = True) -> di
     return shards
 
 
-def _read_shard(path: Path) -> dict[str, Any] | None:
+def read_shard(path: Path) -> dict[str, Any] | None:
     """One shard's payload; None (with a warning) when it is unreadable, partial or of another format."""
     try:
         payload = json.loads(path.read_text(encoding="utf-8"))
@@ -408,17 +410,14 @@ def gather_records(
     for i, (record, fp) in enumerate(zip(records, fingerprints, strict=True)):
         if fp is not None:  # a valid row: its result is in a shard (or transient)
             path = shard_dir / f"{fp}.json"
-            payload = (_read_shard(path) if path.is_file() else None) or transient.get(fp)
+            payload = (read_shard(path) if path.is_file() else None) or transient.get(fp)
             if payload is None:  # cannot happen unless the shard folder was changed under us
                 plant_id, view = str(manifest["plant_id"].iloc[i]), str(manifest["view"].iloc[i])
                 record = failed_record(plant_id, view, "result lost: no shard written")
             else:
                 record = dict(payload["record"])
                 if payload.get("geometry") is not None:
-                    content = {"row": int(rows[i]), "fingerprint": fp, "record": record, "geometry": payload["geometry"]}
-                    if payload.get("mask_outlines") is not None:  # a model-mask run: what the model segmented
-                        content["mask_outlines"] = payload["mask_outlines"]
-                    written.add(_write_geometry(out, int(rows[i]), content))
+                    written.add(write_row_geometry(out, int(rows[i]), fp, record, payload))
         full.append(record)
     _drop_stale_geometry(out, written)
     return full
@@ -446,6 +445,16 @@ def write_geometry_files(out: Path, items: Sequence[tuple[int, Mapping[str, Any]
     if not items and not (out / GEOMETRY_DIR).is_dir():
         return
     _drop_stale_geometry(out, {_write_geometry(out, row, content) for row, content in items})
+
+
+def write_row_geometry(out: Path, row: int, fingerprint: str, record: Mapping[str, Any],
+                       payload: Mapping[str, Any]) -> str:
+    """Write ``out/geometry/<row>.json`` of one measured row from its shard ``payload`` (with a
+    ``geometry``) and its ``views.csv`` ``record``; returns the file's name."""
+    content = {"row": int(row), "fingerprint": fingerprint, "record": record, "geometry": payload["geometry"]}
+    if payload.get("mask_outlines") is not None:  # a model-mask run: what the model segmented
+        content["mask_outlines"] = payload["mask_outlines"]
+    return _write_geometry(out, int(row), content)
 
 
 def _write_geometry(out: Path, row: int, content: Mapping[str, Any]) -> str:

@@ -19,6 +19,7 @@ from sunkit.cli.seg_options import (
     FlipTta,
     JoinSameHead,
     MaskThreshold,
+    RechooseAmbiguous,
     Refiner,
     Target,
     Zoom,
@@ -50,6 +51,7 @@ def measure(
     centre_look: CentreLook = None,
     centre_look_deg: CentreLookDeg = None,
     join_same_head: JoinSameHead = None,
+    rechoose_ambiguous: RechooseAmbiguous = None,
     device: Device = "cpu",
     workers: Annotated[int, typer.Option("--workers", min=1, help="Parallel worker processes (Dask). Default: 1, "
                                          "one process running the pipelined chain.")] = 1,
@@ -71,7 +73,8 @@ def measure(
 
     seg = {"conf": conf, "zoom": zoom, "flip_tta": flip_tta, "mask_threshold": mask_threshold,
            "refiner": refiner, "edge_weights": edge_weights, "backend": backend, "target": target,
-           "centre_look": centre_look, "centre_look_deg": centre_look_deg, "join_same_head": join_same_head}
+           "centre_look": centre_look, "centre_look_deg": centre_look_deg, "join_same_head": join_same_head,
+           "rechoose_ambiguous": rechoose_ambiguous}
     given = [f"--{k.replace('_', '-')}" for k, v in seg.items() if v is not None]
     if masks.value != "model" and (given or weights is not None):
         raise typer.BadParameter(f"{', '.join(given or ['--weights'])}: segmentation options need --masks model")

@@ -14,7 +14,7 @@ from sunkit.seg.predict_config import BACKENDS, TARGETS, PredictConfig
 
 __all__ = [
     "Backend", "CentreLook", "CentreLookDeg", "Conf", "Device", "EdgeWeights", "FlipTta", "JoinSameHead",
-    "MaskThreshold", "Refiner", "Target", "Zoom", "predict_config",
+    "MaskThreshold", "RechooseAmbiguous", "Refiner", "Target", "Zoom", "predict_config",
 ]
 
 _D = PredictConfig()
@@ -53,6 +53,10 @@ CentreLookDeg = Annotated[float | None, typer.Option(
 JoinSameHead = Annotated[bool | None, typer.Option(
     "--join-same-head/--no-join-same-head", help="With --target central, zoom on the target's own detections "
     f"(its disc and band) only. Default: {'on' if _D.join_same_head else 'off'}.")]
+RechooseAmbiguous = Annotated[bool | None, typer.Option(
+    "--rechoose-ambiguous/--no-rechoose-ambiguous", help="With --target central, measure a front view whose "
+    "target was a close call again on the runner-up head when its diameter disagrees with the side view's, and "
+    f"keep that when the views then agree. Default: {'on' if _D.rechoose_ambiguous else 'off'}.")]
 Device = Annotated[str, typer.Option(
     "--device", help="Torch device of the model (cpu, cuda, cuda:1; the onnx backend runs on the CPU only). "
     "Default: cpu.")]
@@ -62,7 +66,8 @@ def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_
                    mask_threshold: list[float] | None = None, refiner: str | None = None,
                    edge_weights: str | None = None, backend: str | None = None,
                    target: str | None = None, centre_look: bool | None = None,
-                   centre_look_deg: float | None = None, join_same_head: bool | None = None) -> PredictConfig:
+                   centre_look_deg: float | None = None, join_same_head: bool | None = None,
+                   rechoose_ambiguous: bool | None = None) -> PredictConfig:
     """The :class:`PredictConfig` of the options given (None: the default); ``'none'`` switches the
     refiner or the edge model off.
 
@@ -74,7 +79,8 @@ def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_
     options = {"conf": conf, "zoom": zoom, "flip_tta": flip_tta,
                "mask_threshold": tuple(mask_threshold) if mask_threshold else None, "refiner": refiner,
                "edge_weights": edge_weights, "backend": backend, "target": target, "centre_look": centre_look,
-               "centre_look_deg": centre_look_deg, "join_same_head": join_same_head}
+               "centre_look_deg": centre_look_deg, "join_same_head": join_same_head,
+               "rechoose_ambiguous": rechoose_ambiguous}
     config = PredictConfig(**{k: v for k, v in options.items() if v is not None})
     if refiner is not None and refiner.lower() == "none":
         config = config.replace(refiner=None)

@@ -118,6 +118,12 @@ class PredictConfig:
         (``sunkit.seg.target.HeadChoice.zoom_box``) rather than its box joined with the best
         detection of each other class that meets it (``SegResult.head_box``, which can be a
         neighbour's).
+    rechoose_ambiguous : bool
+        Where sunkit measures a plant's views (:func:`sunkit.batch.run_measure`): a front view whose
+        target was a close call (``target_ambiguous``) and whose diameter disagrees with the side
+        view's is measured again on the runner-up head, which replaces it (flag
+        ``target_rechosen``) when the two views then agree (:mod:`sunkit.batch.rechoose`). A
+        plant-level step: it does not change how one capture is segmented.
     """
 
     imgsz: int | None = None
@@ -143,6 +149,7 @@ class PredictConfig:
     centre_look: bool = True
     centre_look_deg: float = 0.0
     join_same_head: bool = True
+    rechoose_ambiguous: bool = False
 
     def __post_init__(self) -> None:
         def put(name: str, value) -> None:  # normalise a field of the frozen instance
@@ -181,6 +188,7 @@ class PredictConfig:
             raise ValidationError(f"centre_look_deg: expected a value in [0, 90], got {self.centre_look_deg!r}")
         put("centre_look_deg", float(self.centre_look_deg))
         put("join_same_head", bool(self.join_same_head))
+        put("rechoose_ambiguous", bool(self.rechoose_ambiguous))
         thr = np.asarray(self.mask_threshold, dtype=np.float64)
         if thr.ndim == 0 or thr.shape == (1,):  # one threshold for every class
             thr = np.full(self.num_classes, thr.reshape(-1)[0])

@@ -42,6 +42,7 @@ Everything is numpy: pixels, millimetres, the camera frame (x right, y down, z f
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -51,7 +52,7 @@ import numpy as np
 from sunkit.errors import MeasurementError, ValidationError
 from sunkit.seg.result import SegResult
 
-__all__ = ["HeadChoice", "TargetRule", "choose_head", "choose_target", "distinct_heads",
+__all__ = ["HeadChoice", "TargetRule", "choose_head", "choose_runner_up", "choose_target", "distinct_heads",
            "select_target_instances"]
 
 SURFACE, EDGE = 0, 1
@@ -359,6 +360,30 @@ def choose_target(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, 
         return choose_head(first, depth_mm, fx, fy, cx, cy, rule), first
     both = first.joined(look())
     return choose_head(both, depth_mm, fx, fy, cx, cy, rule), both
+
+
+def choose_runner_up(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx: float, cy: float,
+                     rule: TargetRule | None = None,
+                     look: Callable[[], SegResult] | None = None) -> tuple[HeadChoice, SegResult]:
+    """The head :func:`choose_target` ranks second: its choice's detections (:attr:`HeadChoice.members`)
+    left out, the choice made again among the rest (never failing as indistinct: the runner-up of a
+    close call is wanted). For a second opinion on a close call (``sunkit.batch.rechoose``).
+
+    Parameters and returns as :func:`choose_target`; a result without a target is returned as it is.
+
+    Raises
+    ------
+    MeasurementError
+        As :func:`choose_head`: no plausible head is left.
+    """
+    rule = TargetRule() if rule is None else rule
+    head, pool = choose_target(first, depth_mm, fx, fy, cx, cy, rule, look)
+    if head.index is None:
+        return head, pool
+    keep = np.ones(len(pool.scores), dtype=bool)
+    keep[list(head.members or (head.index,))] = False
+    rest = pool.subset(keep)
+    return choose_head(rest, depth_mm, fx, fy, cx, cy, dataclasses.replace(rule, indistinct_deg=0.0)), rest
 
 
 def _overlap(a: np.ndarray, b: np.ndarray) -> float:

@@ -1,0 +1,76 @@
+"""The target head's masks of a model-mask capture, and what the first pass saw.
+
+:func:`model_masks` runs the predictor on one capture with the target choice of
+:mod:`sunkit.seg.target` (the capture's depth and intrinsics) and returns the target's class masks
+and the number of heads seen; :func:`with_heads` writes that into the view's measurement (its
+``n_heads`` and the flag ``target_ambiguous``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import partial
+from typing import Any
+
+import numpy as np
+
+from sunkit.io import Capture
+from sunkit.measure.results import ViewMeasurement
+
+__all__ = ["model_masks", "with_heads"]
+
+
+def model_masks(predictor: Any, capture: Capture, view: str, *, runner_up: bool = False) -> tuple[np.ndarray, dict | None]:
+    """The capture's ``(2, H, W)`` model masks and what the first pass saw: ``{"n_heads": int,
+    "ambiguous": bool}`` (None from a predictor without a zooming first pass). With
+    ``PredictConfig.target="central"`` the masks are the target head's (:mod:`sunkit.seg.target`);
+    with ``runner_up`` also, those of the head the choice ranked second
+    (:func:`sunkit.seg.target.choose_runner_up`)."""
+    cfg = getattr(predictor, "config", None)  # a stand-in predictor may have none
+    if cfg is None or not cfg.zoom:
+        extra = {"depth_mm": capture.depth_mm()} if getattr(predictor, "needs_depth", False) else {}
+        return np.asarray(predictor.predict(capture.color, view=view, **extra).masks), None
+    from sunkit.seg.target import (
+        TargetRule,
+        choose_runner_up,
+        choose_target,
+        distinct_heads,
+        select_target_instances,
+    )
+
+    rule = TargetRule(conf=cfg.conf, centre_look_deg=cfg.centre_look_deg)
+    look = partial(predictor.centre_look_pass, capture.color) if cfg.centre_look and hasattr(
+        predictor, "centre_look_pass") else None
+    depth_mm = capture.depth_mm()
+    central = cfg.target == "central"
+    pinhole = (capture.intrinsics.fx, capture.intrinsics.fy, capture.intrinsics.cx, capture.intrinsics.cy)
+    seen: list = []
+
+    def choose(first):
+        if not central:  # target "top": count the heads, zoom on the top detection
+            seen.append(len(distinct_heads(first, depth_mm, pinhole, rule)))
+            return None
+        head, pool = (choose_runner_up if runner_up else choose_target)(first, depth_mm, *pinhole, rule, look)
+        seen.append(head)
+        if head.index is not None and cfg.join_same_head:
+            return head.zoom_box(pool)
+        return head.index if pool is first else pool.head_box(index=head.index)
+
+    extra = {"depth_mm": depth_mm} if getattr(predictor, "needs_depth", False) else {}
+    result = predictor.predict(capture.color, view=view, choose=choose, **extra)
+    if not central:
+        return np.asarray(result.masks), {"n_heads": seen[0], "ambiguous": False}
+    head = seen[0]
+    masks = result.masks if head.index is None else select_target_instances(result, head, depth_mm)[0]
+    return np.asarray(masks), {"n_heads": head.n_heads, "ambiguous": head.ambiguous}
+
+
+def with_heads(measurement: ViewMeasurement, heads: dict | None) -> ViewMeasurement:
+    """``measurement`` with the first pass's head count and, when the target was a close call, the
+    flag ``target_ambiguous``."""
+    if heads is None:
+        return measurement
+    flags = [f for f in measurement.flags.split(";") if f]
+    if heads["ambiguous"] and "target_ambiguous" not in flags:
+        flags.append("target_ambiguous")
+    return dataclasses.replace(measurement, n_heads=int(heads["n_heads"]), flags=";".join(flags))
