@@ -91,6 +91,8 @@ FLAG_TEXT = {
     "views_disagree": ("the front and side diameters disagree far beyond their uncertainty: the front view's is "
                        "used unless its outline is partly hidden (an elongated ellipse), then the larger"),
     "target_ambiguous": "the image showed several heads and two were about as likely to be the plant measured",
+    "target_rechosen": ("the first choice of head disagreed with the side view; the runner-up, which agrees with "
+                        "it, was measured instead"),
 }
 """What each quality flag of ``views.csv`` / ``plants.csv`` means, in words (the report's glossary)."""
 
