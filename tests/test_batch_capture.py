@@ -159,7 +159,8 @@ def test_the_plant_level_second_opinion_is_not_part_of_a_captures_fingerprint(da
     weights = tmp_path / "model.pt"
     weights.write_bytes(b"not really weights")
     out = tmp_path / "out"
-    run_measure(dataset, out, progress=False, masks="model", weights=weights)
+    run_measure(dataset, out, progress=False, masks="model", weights=weights,
+                predict=PredictConfig(rechoose_ambiguous=False))
     seen = []
     monkeypatch.setattr(rechoose, "rechoose_ambiguous", lambda out, manifest, full, *a, **k: seen.append(1) or full)
     calls = []

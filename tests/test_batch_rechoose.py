@@ -38,7 +38,7 @@ def run(tmp_path, monkeypatch):
     def fake_measure(task):
         calls.append(task)
         assert task.runner_up
-        rec = _rec(task.plant_id, "front", runner_up_mm[0], "target_ambiguous")
+        rec = _rec(task.plant_id, "front", runner_up_mm[0])  # the runner-up's own choice: no close call
         return {"schema": SHARD_SCHEMA, "fingerprint": task.fingerprint, "row": task.row,
                 "plant_id": task.plant_id, "view": "front", "record": rec, "traceback": None,
                 "geometry": {"schema": 1, "view": "front"}}

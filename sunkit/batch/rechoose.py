@@ -111,8 +111,9 @@ def rechoose_ambiguous(
         second = dict(payload["record"])
         if second.get("status") != "ok" or _disagree(second, sides, fuse):
             continue
-        second["flags"] = ";".join([*_flags(second), RECHOSEN_FLAG] if RECHOSEN_FLAG not in _flags(second)
-                                   else _flags(second))
+        # the runner-up's own choice is no close call; the row keeps that its first one was
+        flags = _flags(second)
+        second["flags"] = ";".join(flags + [f for f in ("target_ambiguous", RECHOSEN_FLAG) if f not in flags])
         records[i] = second
         taken += 1
         if payload.get("geometry") is not None:

@@ -123,7 +123,9 @@ class PredictConfig:
         target was a close call (``target_ambiguous``) and whose diameter disagrees with the side
         view's is measured again on the runner-up head, which replaces it (flag
         ``target_rechosen``) when the two views then agree (:mod:`sunkit.batch.rechoose`). A
-        plant-level step: it does not change how one capture is segmented.
+        plant-level step: it does not change how one capture is segmented. On by default, chosen on
+        a field and two default tuning sets (``benchmarks/field.md``, "The runner-up of an
+        ambiguous front").
     """
 
     imgsz: int | None = None
@@ -149,7 +151,7 @@ class PredictConfig:
     centre_look: bool = True
     centre_look_deg: float = 0.0
     join_same_head: bool = True
-    rechoose_ambiguous: bool = False
+    rechoose_ambiguous: bool = True
 
     def __post_init__(self) -> None:
         def put(name: str, value) -> None:  # normalise a field of the frozen instance
