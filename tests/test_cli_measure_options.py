@@ -46,7 +46,7 @@ def test_measure_config_file_sets_measure_config_fields(seen, tmp_path):
     assert res.exit_code == 0, res.output
     assert seen["config"] == MeasureConfig.for_masks("labels", axis_search_points=1234) and seen["predict"] is None
     res = runner.invoke(app, ["measure", "s.csv", "--out", str(tmp_path), "--config", str(cfg)])
-    assert res.exit_code == 0 and seen["config"] == MeasureConfig(axis_search_points=1234)  # model masks
+    assert res.exit_code == 0 and seen["config"] == MeasureConfig.for_masks("model", axis_search_points=1234)
 
 
 def test_measure_config_and_option_errors_are_one_line(seen, tmp_path):
