@@ -75,7 +75,7 @@ def run_demo(out_dir: str | Path, *, data_dir: str | Path = "data/demo", progres
     for r in metrics[metrics["interval"] == "overall"].itertuples():
         lines.append(f"{r.trait:9s} n={r.n}  MAE={r.mae:.2f} mm  MAPE={r.mape:.2f} %  R2={r.r2:.3f}")
     lines.append(_coverage_line(out_dir / "plants.csv", data_dir / "truth.csv")
-                 + (" (the budget covers the geometry, not segmentation error)" if masks == "model" else ""))
+                 + (" (a model's masks: the budget's boundary terms carry the model's outline error)" if masks == "model" else ""))
     lines.append(f"files     {out_dir}/views.csv plants.csv metrics.csv report.html")
     if masks == "model":
         # the same chain on the label polygons (oracle segmentation), to separate the model's error
