@@ -3,7 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/eval_field.py DATA --out DIR [--masks model labels] [--targets top central]
-        [--threads 1] [--edge-weights PT] [--weights PT] [--config YAML] [--samples CSV] [--[no-]centre-look] [--centre-look-deg DEG] [--[no-]join-same-head] [--[no-]rechoose-ambiguous]
+        [--threads 1] [--edge-weights PT] [--weights PT] [--config YAML] [--samples CSV] [--[no-]centre-look] [--centre-look-deg DEG] [--[no-]join-same-head] [--[no-]rechoose-ambiguous] [--edge-crop-scales S ...]
 
 For each mask source and (with model masks) each ``PredictConfig.target``, runs ``sunkit measure
 DATA/samples.csv --masks M [--target T] --out DIR/M_T`` and scores ``plants.csv`` against
@@ -83,6 +83,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="PredictConfig.centre_look (model masks; default: the predictor's)")
     p.add_argument("--rechoose-ambiguous", action=argparse.BooleanOptionalAction, default=None,
                    help="PredictConfig.rechoose_ambiguous (model masks; default: the predictor's)")
+    p.add_argument("--edge-crop-scales", nargs="+", default=None, metavar="S",
+                   help="PredictConfig.edge_crop_scales (model masks; default: the predictor's)")
     p.add_argument("--centre-look-deg", type=float, default=None,
                    help="PredictConfig.centre_look_deg (model masks; default: the predictor's)")
     p.add_argument("--join-same-head", action=argparse.BooleanOptionalAction, default=None,
@@ -105,6 +107,8 @@ def main(argv: list[str] | None = None) -> int:
                                      ("rechoose-ambiguous", ns.rechoose_ambiguous)):
                         cmd += [] if on is None else [f"--{flag}" if on else f"--no-{flag}"]
                     cmd += [] if ns.centre_look_deg is None else ["--centre-look-deg", str(ns.centre_look_deg)]
+                    for scale in ns.edge_crop_scales or []:
+                        cmd += ["--edge-crop-scales", scale]
                 subprocess.run(cmd, check=False, cwd=ROOT)
             summary[name] = score(run / "plants.csv", ns.data / "truth.csv")
     ns.out.mkdir(parents=True, exist_ok=True)

@@ -170,6 +170,9 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--edge-weights", default=None, metavar="PT",
                    help="single-task disc-edge model for the zoom crop of side views (PredictConfig.edge_weights): a "
                         "file, 'none', or 'auto' (default: the shipped one when it exists)")
+    p.add_argument("--edge-crop-scales", type=float, nargs="+", default=list(deployed.edge_crop_scales), metavar="S",
+                   help="crops of the edge model as multiples of the zoom crop's side, 1 among them "
+                        "(PredictConfig.edge_crop_scales)")
     p.add_argument("--refine-surface", action="store_true",
                    help="experimental: guided-filter refinement of the disc-surface masks in segment")
     p.add_argument("--refiner", default="auto", metavar="PT",
@@ -210,7 +213,8 @@ def main(argv: list[str] | None = None) -> dict:
                      "conf": ns.conf, "merge": ns.merge, "limit": ns.limit, "refine_surface": ns.refine_surface, "variant": meta.get("variant"),
                      "weights_epochs": meta.get("epochs"), "classes": meta.get("classes")}
     summary["zoom_conf"] = ns.zoom_conf
-    tta = {"flip_tta": ns.flip_tta == "on", "mask_threshold": tuple(ns.mask_threshold)}
+    tta = {"flip_tta": ns.flip_tta == "on", "mask_threshold": tuple(ns.mask_threshold),
+           "edge_crop_scales": tuple(ns.edge_crop_scales)}
     summary.update(tta)
     tta["refiner"] = None if ns.refiner.lower() == "none" else ns.refiner
     edge = "auto" if ns.edge_weights is None else (None if ns.edge_weights.lower() == "none" else ns.edge_weights)

@@ -2,7 +2,7 @@
 
 Usage::
 
-    .venv/bin/python benchmarks/thickness_estimators.py SEGMENT_DIR DATASET_DIR --out DIR
+    .venv/bin/python benchmarks/thickness_estimators.py SEGMENT_DIR DATASET_DIR --out DIR [--quantiles]
 
 ``SEGMENT_DIR`` is the output of ``sunkit segment`` on ``DATASET_DIR/samples.csv`` (its
 ``samples.csv`` lists the predicted label files, e.g. ``runs/NAME/segment`` of
@@ -11,6 +11,10 @@ estimator differs) measures those masks as ``eval_segmentation.py`` does (``run_
 masks="labels")``, default fusion) into ``DIR/<candidate>``; its plants are scored vs
 ``DATASET_DIR/truth.csv``. Prints a markdown table and writes ``DIR/summary.json``
 (``benchmarks/segmentation.md``, "The thickness estimator on model masks").
+
+``--quantiles`` scores the ``planes`` estimator's envelope quantiles instead
+(``MeasureConfig.envelope_q`` on top of ``MeasureConfig.for_masks("model")``;
+``benchmarks/segmentation.md``, "Model masks: the band's envelope quantile").
 """
 
 from __future__ import annotations
@@ -36,13 +40,17 @@ CANDIDATES = {
 }
 """The candidates named in the rule, before any was scored."""
 
+QUANTILES = {f"planes_q{q:g}": {"envelope_q": q} for q in (0.03, 0.0, 0.06, 0.10, 0.20)}
+"""The envelope quantiles named in their rule (0.03 the class default), before any was scored."""
+
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("segment", type=Path)
     ap.add_argument("data", type=Path)
     ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--only", nargs="+", choices=sorted(CANDIDATES), help="score these candidates only")
+    ap.add_argument("--only", nargs="+", choices=sorted(CANDIDATES | QUANTILES), help="score these candidates only")
+    ap.add_argument("--quantiles", action="store_true", help="the envelope quantiles of model masks instead")
     args = ap.parse_args(argv)
     from eval_field import score
 
@@ -50,12 +58,13 @@ def main(argv: list[str] | None = None) -> int:
     from sunkit.measure import MeasureConfig
 
     summary = {}
-    for name, settings in CANDIDATES.items():
+    candidates = QUANTILES if args.quantiles else CANDIDATES
+    for name, settings in candidates.items():
         if args.only and name not in args.only:
             continue
         run = args.out / name
-        run_measure(args.segment / "samples.csv", run, masks="labels", config=MeasureConfig(**settings),
-                    progress=False, resume=True)
+        config = MeasureConfig.for_masks("model", **settings) if args.quantiles else MeasureConfig(**settings)
+        run_measure(args.segment / "samples.csv", run, masks="labels", config=config, progress=False, resume=True)
         summary[name] = {**settings, **score(run / "plants.csv", args.data / "truth.csv")}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")

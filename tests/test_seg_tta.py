@@ -6,8 +6,8 @@ import torch
 from test_seg_zoom import REFERENCE, ContentModel, _iou, _thin_rim_scene
 
 from sunkit.seg.predict import Predictor
-from sunkit.seg.result import SegResult, SoftMask
-from sunkit.seg.tta import fuse_mirrored, place_probabilities
+from sunkit.seg.result import SegResult, SoftMask, SoftResult
+from sunkit.seg.tta import fuse_crops, fuse_mirrored, place_probabilities
 
 
 class LeftHalfMaskModel(ContentModel):
@@ -116,3 +116,41 @@ def test_place_probabilities_fills_the_box_and_keeps_the_asked_classes():
     assert list(maps) == [0] and maps[0].dtype == np.float32 and maps[0].shape == (3, 4)
     np.testing.assert_allclose(maps[0][1, 1:3], [0.2, 0.7])
     assert maps[0].sum() == pytest.approx(0.9)
+
+
+def _crop_result(shape, box, score, cls=1, other=None):
+    """A crop's SoftResult: one detection of ``cls`` (mask = its box) and optionally ``other``
+    (box, score, class) kept beside it."""
+    dets = [(box, score, cls)] + ([other] if other else [])
+    inst = np.zeros((len(dets), *shape), bool)
+    for k, (b, _, _) in enumerate(dets):
+        inst[k, b[1]:b[3], b[0]:b[2]] = True
+    res = SegResult.from_detections(inst, np.array([d[0] for d in dets], float), np.array([d[1] for d in dets]),
+                                    np.array([d[2] for d in dets], np.int64), 2, "best")
+    return res
+
+
+def test_fuse_crops_averages_the_crops_that_found_the_class_in_the_base_crops_pixels():
+    # base crop 8 x 8 at image (10, 20); a larger crop 10 x 10 at (9, 19); a third crop that missed
+    base = _crop_result((8, 8), (2, 2, 5, 5), 0.8, other=((0, 0, 1, 1), 0.95, 0))
+    p_base = np.zeros((8, 8), np.float32)
+    p_base[2:5, 2:5] = 0.9
+    big = _crop_result((10, 10), (3, 3, 7, 6), 0.6)
+    p_big = np.zeros((10, 10), np.float32)
+    p_big[3:6, 3:7] = 0.3  # in base pixels: rows 2..4, cols 2..5
+    miss = SegResult.from_detections(np.zeros((0, 6, 6), bool), np.zeros((0, 4)), np.zeros(0), np.zeros(0, np.int64),
+                                     2, "best")
+    softs = [SoftResult(base, {1: p_base, 0: np.zeros((8, 8), np.float32)}), SoftResult(big, {1: p_big}),
+             SoftResult(miss, {})]
+    out = fuse_crops(softs, [(10, 20), (9, 19), (11, 21)], 0, 1, threshold=0.5)
+    assert out.masks.shape == (2, 8, 8)
+    # mean of the two crops that found it: 0.6 on the 3 x 3 both cover, 0.15 on the column only the big one does
+    assert out.masks[1][2:5, 2:5].all() and out.masks[1].sum() == 9
+    k = int(np.flatnonzero(out.classes == 1)[0])
+    assert out.scores[k] == pytest.approx((0.8 + 0.6 + 0.0) / 3)  # the miss scores 0
+    np.testing.assert_allclose(out.boxes[k], [(2 + 2) / 2, (2 + 2) / 2, (5 + 6) / 2, (5 + 5) / 2])
+    assert out.classes.tolist() == [0, 1] and out.scores[0] == pytest.approx(0.95)  # the other class kept
+    low = fuse_crops(softs, [(10, 20), (9, 19), (11, 21)], 0, 1, threshold=0.1)
+    assert low.masks[1].sum() == 12  # 0.15 > 0.1: the big crop's extra column joins
+    high = fuse_crops(softs, [(10, 20), (9, 19), (11, 21)], 0, 1, threshold=0.7)
+    assert 1 not in high.classes.tolist() and 0 in high.classes.tolist()  # 0.6 < 0.7 everywhere: dropped

@@ -292,6 +292,27 @@ def test_edge_model_gives_the_disc_edge_of_the_zoom_crop_except_in_front_views()
     assert both.config.edge_weights == "in memory"
 
 
+def test_edge_model_over_several_crops_fuses_them_in_the_zoom_crops_pixels():
+    color, gt, _ = _thin_rim_scene()
+    edge = Predictor(EdgeOnlyModel(), REFERENCE.replace(imgsz=128, classes=(1,)))
+    one = Predictor(SurfaceOnlyModel(), REFERENCE.replace(imgsz=128, zoom=True), edge=edge)
+    three = Predictor(SurfaceOnlyModel(), REFERENCE.replace(imgsz=128, zoom=True, edge_crop_scales=(1.1, 1.0, 0.9)),
+                      edge=edge)
+    assert three.config.edge_crop_scales == (0.9, 1.0, 1.1)
+    a, b = one.predict(color, view="side"), three.predict(color, view="side")
+    assert _iou(b.masks[1], gt[1]) > 0.6 and _iou(b.masks[1], a.masks[1]) > 0.8  # the same band, placed alike
+    np.testing.assert_array_equal(b.masks[0], a.masks[0])  # the disc surface is untouched
+    assert list(b.scores) == sorted(b.scores, reverse=True)
+    np.testing.assert_array_equal(three.predict(color, view="front").masks, one.predict(color, view="front").masks)
+
+
+def test_edge_crop_scales_must_hold_the_zoom_crop():
+    assert PredictConfig(edge_crop_scales=[1.0, 0.9, 1.0]).edge_crop_scales == (0.9, 1.0)
+    for bad in ((0.9, 1.1), (1.0, 3.0)):
+        with pytest.raises(ValidationError, match="edge_crop_scales"):
+            PredictConfig(edge_crop_scales=bad)
+
+
 def test_edge_model_needs_zoom_and_a_single_edge_class():
     edge = Predictor(EdgeOnlyModel(), REFERENCE.replace(imgsz=128, classes=(1,)))
     with pytest.raises(ValidationError, match="needs zoom"):

@@ -13,7 +13,8 @@ import typer
 from sunkit.seg.predict_config import BACKENDS, TARGETS, PredictConfig
 
 __all__ = [
-    "Backend", "CentreLook", "CentreLookDeg", "Conf", "Device", "EdgeWeights", "FlipTta", "JoinSameHead",
+    "Backend", "CentreLook", "CentreLookDeg", "Conf", "Device", "EdgeCropScales", "EdgeWeights", "FlipTta",
+    "JoinSameHead",
     "MaskThreshold", "RechooseAmbiguous", "Refiner", "Target", "Zoom", "predict_config",
 ]
 
@@ -36,6 +37,10 @@ Refiner = Annotated[str | None, typer.Option(
 EdgeWeights = Annotated[str | None, typer.Option(
     "--edge-weights", help="Single-task disc-edge model for the zoom crop of side views: a file from "
     "`sunkit train` with classes [1], 'none', or 'auto' (the shipped one when it exists). Default: auto.")]
+EdgeCropScales = Annotated[list[float] | None, typer.Option(
+    "--edge-crop-scales", help="The edge model's crops, as multiples of the zoom crop's side (1 among them; "
+    "repeat the option): their edge probabilities are averaged. Each further crop costs two edge forwards. "
+    f"Default: {' '.join(f'{v:g}' for v in _D.edge_crop_scales)}.")]
 Backend = Annotated[str | None, typer.Option(
     "--backend", help=f"What runs the model: {' or '.join(BACKENDS)} (ONNX Runtime, CPU; the same masks on "
     f"the benchmark card, about twice as fast). Default: {_D.backend}.")]
@@ -67,7 +72,8 @@ def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_
                    edge_weights: str | None = None, backend: str | None = None,
                    target: str | None = None, centre_look: bool | None = None,
                    centre_look_deg: float | None = None, join_same_head: bool | None = None,
-                   rechoose_ambiguous: bool | None = None) -> PredictConfig:
+                   rechoose_ambiguous: bool | None = None,
+                   edge_crop_scales: list[float] | None = None) -> PredictConfig:
     """The :class:`PredictConfig` of the options given (None: the default); ``'none'`` switches the
     refiner or the edge model off.
 
@@ -80,7 +86,8 @@ def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_
                "mask_threshold": tuple(mask_threshold) if mask_threshold else None, "refiner": refiner,
                "edge_weights": edge_weights, "backend": backend, "target": target, "centre_look": centre_look,
                "centre_look_deg": centre_look_deg, "join_same_head": join_same_head,
-               "rechoose_ambiguous": rechoose_ambiguous}
+               "rechoose_ambiguous": rechoose_ambiguous,
+               "edge_crop_scales": tuple(edge_crop_scales) if edge_crop_scales else None}
     config = PredictConfig(**{k: v for k, v in options.items() if v is not None})
     if refiner is not None and refiner.lower() == "none":
         config = config.replace(refiner=None)

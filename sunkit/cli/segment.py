@@ -14,6 +14,7 @@ from sunkit.cli.seg_options import (
     Backend,
     Conf,
     Device,
+    EdgeCropScales,
     EdgeWeights,
     FlipTta,
     MaskThreshold,
@@ -35,6 +36,7 @@ def segment(
     mask_threshold: MaskThreshold = None,
     refiner: Refiner = None,
     edge_weights: EdgeWeights = None,
+    edge_crop_scales: EdgeCropScales = None,
     backend: Backend = None,
     device: Device = "cpu",
     resume: Annotated[bool, typer.Option("--resume", help="Skip captures already segmented in OUT (same inputs, "
@@ -48,7 +50,8 @@ def segment(
     from sunkit.batch.segment import segment_samples
 
     config = predict_config(conf=conf, zoom=zoom, flip_tta=flip_tta, mask_threshold=mask_threshold,
-                            refiner=refiner, edge_weights=edge_weights, backend=backend)
+                            refiner=refiner, edge_weights=edge_weights, backend=backend,
+                            edge_crop_scales=edge_crop_scales)
     path = segment_samples(samples_csv, out, config=config, weights=weights, device=device, resume=resume,
                            progress=not quiet, save_overlays=save_overlays)
     typer.echo(f"wrote {path}")

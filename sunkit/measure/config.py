@@ -87,6 +87,10 @@ class MeasureConfig:
         ``curves``: the upper curve's upper quantile minus the lower curve's lower quantile (the
         curves may come from different sectors); ``extent``: the 1-99 % extent of the band points
         along the axis (plain pipeline).
+    envelope_q : float
+        ``planes`` thickness: the tail quantile of the per-sector extremes of the band outline that
+        places each of the two boundary planes (0 = the outermost candidates; 0.03 in the class
+        defaults, chosen on label masks, whose errors only ever shorten the band).
     axis_refine_iters : int
         Rounds of correcting the head axis so that the band's boundary curves become planar
         (then refitting the band surface with that axis); 0 = off.
@@ -220,6 +224,7 @@ class MeasureConfig:
     min_curve_points: int = 5
     band_model: str = "cone"
     thickness_method: str = "planes"
+    envelope_q: float = 0.03
     axis_refine_iters: int = 2
     min_outline_points: int = 15
     axis_search_points: int = 3000
@@ -293,6 +298,8 @@ class MeasureConfig:
         for name in _BUDGET_FIELDS:
             if not getattr(self, name) >= 0:
                 raise ValidationError(f"MeasureConfig.{name}: expected >= 0, got {getattr(self, name)}")
+        if not 0.0 <= self.envelope_q < 0.5:
+            raise ValidationError(f"MeasureConfig.envelope_q: expected a quantile in [0, 0.5), got {self.envelope_q}")
         if self.sector_deg <= 0 or self.erode_px < 0 or self.min_points < 3:
             raise ValidationError("MeasureConfig: sector_deg must be > 0, erode_px >= 0, min_points >= 3")
 

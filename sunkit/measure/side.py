@@ -236,7 +236,7 @@ def _band_thickness(run: ViewWindow, band: Cylinder, bnd: np.ndarray, pts: np.nd
     cfg = run.cfg
     return measure_thickness(
         bnd, band, method=cfg.thickness_method, sector_deg=cfg.sector_deg, limb_margin_deg=cfg.limb_margin_deg,
-        quantile=cfg.thickness_quantile, curve_tol_mm=tol, band_points=pts,
+        quantile=cfg.thickness_quantile, curve_tol_mm=tol, band_points=pts, envelope_q=cfg.envelope_q,
     )
 
 

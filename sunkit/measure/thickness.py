@@ -322,6 +322,7 @@ def measure_thickness(
     quantile: float = 0.85,
     curve_tol_mm: float = 1.0,
     band_points: np.ndarray | None = None,
+    envelope_q: float = 0.03,
 ) -> ThicknessResult:
     """Rim thickness from the band's 3-D boundary points and its fitted surface.
 
@@ -347,6 +348,9 @@ def measure_thickness(
         Band of axial positions that forms a curve within a sector (about one pixel).
     band_points : (M, 3) float or None, keyword-only
         Interior band points, for ``extent``.
+    envelope_q : float, keyword-only
+        ``planes``: the tail quantile of the per-sector extremes that places each plane
+        (:func:`fit_band_planes`).
 
     Returns
     -------
@@ -368,7 +372,7 @@ def measure_thickness(
     theta_max = visible_theta_max(band, limb_margin_deg=limb_margin_deg, sector_deg=sector_deg)
     if method == "planes":
         pl = fit_band_planes(p, band.point, band.axis, theta_max=theta_max, sector_deg=sector_deg,
-                             tol_mm=curve_tol_mm, tilt=False)
+                             tol_mm=curve_tol_mm, tilt=False, envelope_q=envelope_q)
         cs, up, lo = sector_thicknesses(t, theta, sector_deg=sector_deg, theta_max=theta_max,
                                         curve_tol_mm=curve_tol_mm)
         med = float(np.median(up - lo)) if len(cs) else float("nan")

@@ -54,15 +54,15 @@ from typing import Any
 import numpy as np
 
 from sunkit.errors import ModelError, ValidationError
-from sunkit.provenance import hash_file
 from sunkit.seg.depth_channel import pad_values, with_depth
 from sunkit.seg.letterbox import crop_square, letterbox, scale_boxes
 from sunkit.seg.masks import inside_crop, paste_result, soft_masks_in_boxes
+from sunkit.seg.model_files import load_model_file, matching_default_refiner
 from sunkit.seg.nms import non_max_suppression
 from sunkit.seg.predict_config import PredictConfig
 from sunkit.seg.result import CropPrediction, Refiner, SegResult, SoftMask, SoftPass, SoftResult
-from sunkit.seg.threads import default_intra_op_threads, intra_op_threads, sync_torch_threads
-from sunkit.seg.tta import fuse_mirrored, place_probabilities
+from sunkit.seg.threads import default_intra_op_threads, intra_op_threads
+from sunkit.seg.tta import fuse_crops, fuse_mirrored, place_probabilities
 from sunkit.seg.weights import DEFAULT_EDGE_WEIGHTS, DEFAULT_REFINER, DEFAULT_WEIGHTS
 
 __all__ = ["EDGE_CLASS", "Predictor", "default_intra_op_threads", "intra_op_threads", "load_predictor"]
@@ -207,10 +207,7 @@ class Predictor:
                 soft = self._segment_soft(crop)
                 res = self.refiner.apply(crop, soft.result, soft.probs)
             if self.edge is not None and view != "front":
-                edge_in = crop
-                if self.edge.in_channels == 4:
-                    edge_in = with_depth(crop, crop_square(depth_mm, *window, color=0)[0])
-                res = res.with_classes_from(self.edge._segment(edge_in), (EDGE_CLASS,))
+                res = res.with_classes_from(self._edge_pass(color, window, depth_mm), (EDGE_CLASS,))
             second = paste_result(res, origin, color.shape[:2])
             if len(second.scores):
                 return second
@@ -261,6 +258,37 @@ class Predictor:
             return None
         side = max(box[2] - box[0], box[3] - box[1]) * self.config.zoom_margin
         return ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2), side
+
+    def _edge_pass(self, color: np.ndarray, window: tuple[tuple[float, float], float],
+                   depth_mm: np.ndarray | None) -> SegResult:
+        """The edge model's detections on the zoom crop ``window`` (centre, side; in the crop's
+        pixels), over the crops of ``edge_crop_scales`` fused (:func:`sunkit.seg.tta.fuse_crops`)."""
+        centre, side = window
+        scales = self.config.edge_crop_scales
+        crops, origins = [], []
+        for scale in scales:
+            crop, origin = crop_square(color, centre, side * scale)
+            if self.edge.in_channels == 4:
+                crop = with_depth(crop, crop_square(depth_mm, centre, side * scale, color=0)[0])
+            crops.append(crop)
+            origins.append(origin)
+        if len(scales) == 1:
+            return self.edge._segment(crops[0])
+        edge = self.edge
+        fused = fuse_crops(edge._segment_soft_many(crops), origins, scales.index(1.0), EDGE_CLASS,
+                           edge.config.mask_threshold[EDGE_CLASS])
+        return fused.above(edge.config.conf)
+
+    def _segment_soft_many(self, colors: list[np.ndarray]) -> list[SoftResult]:
+        """:meth:`_flip_fused` (or one pass with probabilities, without ``flip_tta``) of several
+        images, down to ``min(conf, zoom_conf)``, sent through the model as one batch."""
+        low = min(self.config.conf, self.config.zoom_conf)
+        if not self.config.flip_tta:
+            return [SoftResult(one.result, place_probabilities(one.best, c.shape[:2], set(one.result.classes.tolist())))
+                    for one, c in zip(self._runs(colors, conf=low, with_probs=True), colors, strict=True)]
+        both = [x for c in colors for x in (c, np.ascontiguousarray(c[:, ::-1]))]
+        runs = self._runs(both, conf=low, with_probs=True)
+        return [fuse_mirrored(runs[2 * i].result, runs[2 * i].best, runs[2 * i + 1].best) for i in range(len(colors))]
 
     def _segment(self, color: np.ndarray) -> SegResult:
         """One pass at ``conf``, fused with the mirrored image's pass when ``flip_tta``."""
@@ -364,21 +392,6 @@ def _rgb(color) -> np.ndarray:
     return color
 
 
-def _meta_get(meta: dict, key: str):
-    """``key`` of a weights file's metadata: at its top level, else in its training config (whose
-    augmentation fields are nested under ``augment``; older files have them at the config's top)."""
-    if key in meta:
-        return meta[key]
-    for sub in ("config", "train_config", "cfg"):
-        inner = meta.get(sub)
-        if isinstance(inner, dict):
-            if key in inner:
-                return inner[key]
-            if isinstance(inner.get("augment"), dict) and key in inner["augment"]:
-                return inner["augment"][key]
-    return None
-
-
 def load_predictor(
     weights: str | os.PathLike[str] | None = None,
     config: PredictConfig | None = None,
@@ -423,13 +436,13 @@ def load_predictor(
             "or train a model with `sunkit train` and pass its best.pt"
         )
     config = PredictConfig() if config is None else config
-    model, stored = _load_model(path, config.backend)
+    model, stored = load_model_file(path, config.backend)
     size = config.imgsz if config.imgsz is not None else stored["imgsz"]
     classes = config.classes if config.classes is not None else stored["classes"]
     zoom = stored["zoom"] if config.zoom is None else config.zoom
     logger.info("loaded %s (imgsz %s, classes %s, zoom %s)", path, size, classes, zoom)
     if refiner is None and config.refiner == "auto":
-        refiner = _matching_default_refiner(path, device) if zoom else None
+        refiner = matching_default_refiner(path, device, DEFAULT_REFINER) if zoom else None
     elif refiner is None and config.refiner is not None:
         from sunkit.seg.refine.model import load_refiner  # torch: only with a refiner
 
@@ -443,46 +456,3 @@ def load_predictor(
     config = config.replace(imgsz=int(size) if size else 640, classes=classes, zoom=zoom)
     return Predictor(model, config, device=device, refiner=refiner, edge=edge,
                      in_channels=int(stored.get("in_channels", 3)))
-
-
-def _load_model(path: Path, backend: str) -> tuple[Any, dict[str, Any]]:
-    """The model of a weights file for ``backend`` and the predictor settings its file stores
-    (``imgsz``, ``classes`` or None, ``zoom`` bool). ONNX from the cache needs no torch; otherwise the
-    weights are loaded with torch (BatchNorm folded: the same eval outputs, faster) and, for ONNX,
-    exported once."""
-    if backend == "onnx":
-        from sunkit.seg.onnx_backend import cached_onnx_model
-
-        cached = cached_onnx_model(path)
-        if cached is not None:
-            return cached
-    from sunkit.seg.weights import load_weights  # torch
-
-    model, meta = load_weights(path)
-    sync_torch_threads()
-    if hasattr(model, "fuse"):
-        model.fuse()
-    meta = dict(meta or {})
-    classes = _meta_get(meta, "classes")
-    stored = {"imgsz": _meta_get(meta, "imgsz"), "classes": None if classes is None else [int(c) for c in classes],
-              "zoom": float(_meta_get(meta, "zoom") or 0.0) > 0}
-    if int(meta.get("in_channels", 3)) != 3:  # absent from 3-channel files and their cached settings
-        stored["in_channels"] = int(meta["in_channels"])
-    if backend == "onnx":
-        from sunkit.seg.onnx_backend import onnx_model_for
-
-        model = onnx_model_for(path, model, info=stored)
-    return model, stored
-
-
-def _matching_default_refiner(weights: Path, device: str) -> Refiner | None:
-    """:data:`DEFAULT_REFINER` loaded, when it exists and records ``weights``'s SHA-256; else None."""
-    if not DEFAULT_REFINER.is_file():
-        return None
-    from sunkit.seg.refine.model import load_refiner  # torch: only with a refiner
-
-    ref = load_refiner(DEFAULT_REFINER, device=device)
-    if ref.meta.get("weights_sha256") != hash_file(weights):
-        logger.info("%s: not trained on %s; no refiner", DEFAULT_REFINER, weights)
-        return None
-    return ref

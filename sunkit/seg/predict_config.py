@@ -92,6 +92,14 @@ class PredictConfig:
         (:data:`sunkit.seg.weights.DEFAULT_EDGE_WEIGHTS` when that file exists), a weights file, or
         None (the main model's own edge). It runs with this config's ``flip_tta`` and edge
         ``mask_threshold``. In :attr:`Predictor.config` it records the model in use.
+    edge_crop_scales : tuple of float
+        The crops the edge model segments, as multiples of the zoom crop's side around its centre
+        (1.0, the zoom crop itself, always among them): each is flip-fused as one crop is, and the
+        edge probabilities of the crops that find the band are averaged in image pixels and
+        thresholded at the edge threshold, with the mean box and the mean score over every crop
+        (:func:`sunkit.seg.tta.fuse_crops`). ``(1.0,)``: the zoom crop alone. Where a band's
+        outline falls moves with the crop ("How much of the thickness error is where the crop
+        falls", ``benchmarks/segmentation.md``); each further crop costs two edge forwards.
     backend : {"torch", "onnx"}
         What runs the model's forward: torch eager (the training and reference path), or ONNX
         Runtime on the CPU (:mod:`sunkit.seg.onnx_backend`: the weights exported once, cached by
@@ -146,6 +154,7 @@ class PredictConfig:
     mask_threshold: tuple[float, ...] = (0.5, 0.6)
     refiner: str | None = "auto"
     edge_weights: str | None = "auto"
+    edge_crop_scales: tuple[float, ...] = (1.0,)
     backend: str = "onnx"
     target: str = "central"
     centre_look: bool = True
@@ -203,6 +212,11 @@ class PredictConfig:
             put("refiner", os.fspath(self.refiner))
         if self.edge_weights is not None:
             put("edge_weights", os.fspath(self.edge_weights))
+        scales = tuple(sorted({float(v) for v in np.atleast_1d(self.edge_crop_scales)}))
+        if 1.0 not in scales or not all(0.5 <= v <= 2.0 for v in scales):
+            raise ValidationError("edge_crop_scales: expected multiples of the zoom crop's side in [0.5, 2] "
+                                  f"with 1.0 among them, got {self.edge_crop_scales!r}")
+        put("edge_crop_scales", scales)
 
     def replace(self, **changes) -> PredictConfig:
         """A copy with ``changes`` applied (validated again)."""

@@ -4,7 +4,8 @@
 image mirrored left-right, both down to ``zoom_conf``, each run keeping the mask probabilities of
 each class's best detection (:class:`sunkit.seg.result.SoftPass`). :func:`fuse_mirrored` fuses each
 class's best detection with its mirror image: mask probabilities averaged over the runs that found
-the class, then thresholded at the class's mask threshold.
+the class, then thresholded at the class's mask threshold. :func:`fuse_crops` does the same for one
+class over crops of several sizes around one centre (``PredictConfig.edge_crop_scales``).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import numpy as np
 
 from sunkit.seg.result import SegResult, SoftMask, SoftResult
 
-__all__ = ["fuse_mirrored", "place_probabilities"]
+__all__ = ["fuse_crops", "fuse_mirrored", "place_probabilities"]
 
 
 def place_probabilities(soft: dict[int, SoftMask], shape: tuple[int, int], classes: set[int]) -> dict[int, np.ndarray]:
@@ -107,3 +108,72 @@ def fuse_mirrored(res: SegResult, soft: dict[int, SoftMask], soft_m: dict[int, S
                                         np.asarray(scores)[order], np.asarray(classes, np.int64)[order],
                                         res.masks.shape[0], res.merge)
     return SoftResult(out, maps)
+
+
+def fuse_crops(softs: list[SoftResult], origins: list[tuple[int, int]], base: int, cls: int,
+               threshold: float) -> SegResult:
+    """One class's best detection fused over crops of one image that overlap (e.g. of several sizes).
+
+    The class's mask probabilities of every crop that found it are placed in the pixels of crop
+    ``base`` and averaged over those crops, then thresholded at ``threshold``; the fused detection has the
+    mean box of those crops and the mean score over every crop (0 for a miss), and replaces the
+    class's best detection of crop ``base``, whose other detections are kept. As
+    :func:`fuse_mirrored` does for an image and its mirror image.
+
+    Parameters
+    ----------
+    softs : list of SoftResult
+        Each crop's detections and per-class probabilities (over the crop, 0 outside the box), in
+        that crop's pixels.
+    origins : list of (int, int)
+        Each crop's top-left pixel ``(x0, y0)`` in the image
+        (:func:`sunkit.seg.letterbox.crop_square`).
+    base : int
+        The crop whose pixels the result is in.
+    cls : int
+        The class fused.
+    threshold : float
+        The class's mask probability threshold.
+
+    Returns
+    -------
+    SegResult
+        In crop ``base``'s pixels, sorted by score, not yet cut at any confidence.
+    """
+    ref = softs[base].result
+    h0, w0 = ref.masks.shape[1:]
+    bx, by = origins[base]
+    acc = np.zeros((h0, w0), np.float32)
+    boxes, score, runs = [], 0.0, 0
+    for soft, (x0, y0) in zip(softs, origins, strict=True):
+        prob = soft.probs.get(cls)
+        hits = np.flatnonzero(soft.result.classes == cls)
+        if prob is None or not len(hits):
+            continue
+        dx, dy = x0 - bx, y0 - by
+        h, w = prob.shape
+        r0, r1, c0, c1 = max(dy, 0), min(dy + h, h0), max(dx, 0), min(dx + w, w0)
+        if r1 > r0 and c1 > c0:
+            acc[r0:r1, c0:c1] += prob[r0 - dy:r1 - dy, c0 - dx:c1 - dx]
+        runs += 1
+        boxes.append(soft.result.boxes[hits[0]] + np.array([dx, dy, dx, dy], np.float64))
+        score += float(soft.result.scores[hits[0]])
+    keep = np.ones(len(ref.scores), bool)
+    hits = np.flatnonzero(ref.classes == cls)
+    if len(hits):
+        keep[hits[0]] = False
+    inst, bxs = list(ref.instance_masks[keep]), list(ref.boxes[keep])
+    scs, labels = list(ref.scores[keep]), list(ref.classes[keep])
+    mask = acc > threshold * runs if runs else np.zeros((h0, w0), bool)
+    if mask.any():
+        inst.append(mask)
+        bxs.append(np.mean(boxes, axis=0))
+        scs.append(score / len(softs))
+        labels.append(cls)
+    if not scs:
+        return SegResult.from_detections(np.zeros((0, h0, w0), bool), np.zeros((0, 4)), np.zeros(0),
+                                         np.zeros(0, np.int64), ref.masks.shape[0], ref.merge)
+    order = np.argsort(-np.asarray(scs), kind="stable")
+    return SegResult.from_detections(np.stack(inst)[order], np.asarray(bxs, np.float64)[order],
+                                     np.asarray(scs)[order], np.asarray(labels, np.int64)[order],
+                                     ref.masks.shape[0], ref.merge)
