@@ -306,6 +306,25 @@ def test_edge_model_over_several_crops_fuses_them_in_the_zoom_crops_pixels():
     np.testing.assert_array_equal(three.predict(color, view="front").masks, one.predict(color, view="front").masks)
 
 
+def test_edge_model_over_several_crops_kept_apart_for_the_median():
+    color, gt, _ = _thin_rim_scene()
+    edge = Predictor(EdgeOnlyModel(), REFERENCE.replace(imgsz=128, classes=(1,)))
+    one = Predictor(SurfaceOnlyModel(), REFERENCE.replace(imgsz=128, zoom=True), edge=edge).predict(color, view="side")
+    cfg = REFERENCE.replace(imgsz=128, zoom=True, edge_crop_scales=(0.9, 1.0, 1.1), edge_crop_fusion="median",
+                            edge_crop_flip=False)
+    both = Predictor(SurfaceOnlyModel(), cfg, edge=edge)
+    variants = []
+    main = both.predict(color, view="side", variants=variants)
+    np.testing.assert_array_equal(main.masks, one.masks)  # the zoom crop's own edge, as with one crop
+    assert len(variants) == 2
+    for v in variants:
+        np.testing.assert_array_equal(v.masks[0], one.masks[0])  # the same disc surface
+        assert _iou(v.masks[1], gt[1]) > 0.6 and v.masks.shape == one.masks.shape
+    front = []
+    both.predict(color, view="front", variants=front)
+    assert front == []  # a front view's edge is not the edge model's
+
+
 def test_edge_crop_scales_must_hold_the_zoom_crop():
     assert PredictConfig(edge_crop_scales=[1.0, 0.9, 1.0]).edge_crop_scales == (0.9, 1.0)
     for bad in ((0.9, 1.1), (1.0, 3.0)):

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from sunkit import measure
+from sunkit.batch.edge_crops import measure_members
 from sunkit.batch.heads import model_masks, with_heads
 from sunkit.batch.shards import SHARD_SCHEMA, to_jsonable
 from sunkit.errors import DataFileError, MeasurementError, SunkitError, ValidationError
@@ -167,8 +167,9 @@ def measure_capture(
     capture, mask_stack, outlines, heads = _capture_masks(
         color, depth, intrinsics, labels, plant_id=plant_id, view=view, masks=masks, weights=weights,
         polygons=polygons, predict=predict, device=device, runner_up=runner_up)
-    # looked up on the package at call time, so a replaced sunkit.measure.measure_view is used
-    return with_heads(measure.measure_view(capture, mask_stack, view=view, config=config, polygons=outlines), heads)
+    # measure_view looked up on the package at call time, so a replaced sunkit.measure.measure_view is used
+    return with_heads(measure_members(capture, mask_stack, heads, view=view, config=config, polygons=outlines)[0],
+                      heads)
 
 
 def _capture_masks(color, depth, intrinsics, labels, *, plant_id: str, view: str, masks: str, weights,
@@ -381,6 +382,7 @@ def finish_task(task: MeasureTask, prepared: PreparedCapture) -> dict[str, Any]:
         The shard payload (:func:`measure_task`).
     """
     measurement = None
+    masks = prepared.masks
     tb = prepared.traceback
     geometry = None
     record = None
@@ -388,17 +390,17 @@ def finish_task(task: MeasureTask, prepared: PreparedCapture) -> dict[str, Any]:
         record = failed_record(task.plant_id, task.view, prepared.error)
     else:
         try:
-            # looked up on the package at call time, so a replaced sunkit.measure.measure_view is used
-            measurement = with_heads(measure.measure_view(prepared.capture, prepared.masks, view=task.view,
-                                                          config=task.config, polygons=prepared.outlines),
-                                     prepared.heads)
+            # measure_view looked up on the package at call time, so a replaced one is used
+            measured, masks = measure_members(prepared.capture, prepared.masks, prepared.heads, view=task.view,
+                                              config=task.config, polygons=prepared.outlines)
+            measurement = with_heads(measured, prepared.heads)
         except Exception as exc:  # noqa: BLE001 - a bad input or a bug fails its row only
             error, tb = _failure(task, exc)
             record = failed_record(task.plant_id, task.view, error)
     if task.clouds_dir and prepared.capture is not None:  # a full disk here ends the run, as for any output
         from sunkit.cloud.export import write_clouds
 
-        write_clouds(prepared.capture, prepared.masks, task.clouds_dir, stem=str(task.row))
+        write_clouds(prepared.capture, masks, task.clouds_dir, stem=str(task.row))
     if measurement is not None:
         record = to_jsonable(measurement.to_dict())
         record["plant_id"] = task.plant_id
@@ -407,7 +409,7 @@ def finish_task(task: MeasureTask, prepared: PreparedCapture) -> dict[str, Any]:
         record.setdefault("error", None)
         if measurement.geometry is not None:
             geometry = measurement.geometry.to_dict()
-    outlines = mask_outlines_px(prepared.masks) if geometry is not None and task.masks == "model" else None
+    outlines = mask_outlines_px(masks) if geometry is not None and task.masks == "model" else None
     return {
         "schema": SHARD_SCHEMA,
         "fingerprint": task.fingerprint,

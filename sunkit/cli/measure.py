@@ -15,6 +15,8 @@ from sunkit.cli.seg_options import (
     CentreLookDeg,
     Conf,
     Device,
+    EdgeCropFlip,
+    EdgeCropFusion,
     EdgeCropScales,
     EdgeWeights,
     FlipTta,
@@ -48,6 +50,8 @@ def measure(
     refiner: Refiner = None,
     edge_weights: EdgeWeights = None,
     edge_crop_scales: EdgeCropScales = None,
+    edge_crop_fusion: EdgeCropFusion = None,
+    edge_crop_flip: EdgeCropFlip = None,
     backend: Backend = None,
     target: Target = None,
     centre_look: CentreLook = None,
@@ -76,7 +80,8 @@ def measure(
     seg = {"conf": conf, "zoom": zoom, "flip_tta": flip_tta, "mask_threshold": mask_threshold,
            "refiner": refiner, "edge_weights": edge_weights, "backend": backend, "target": target,
            "centre_look": centre_look, "centre_look_deg": centre_look_deg, "join_same_head": join_same_head,
-           "rechoose_ambiguous": rechoose_ambiguous, "edge_crop_scales": edge_crop_scales}
+           "rechoose_ambiguous": rechoose_ambiguous, "edge_crop_scales": edge_crop_scales,
+           "edge_crop_fusion": edge_crop_fusion, "edge_crop_flip": edge_crop_flip}
     given = [f"--{k.replace('_', '-')}" for k, v in seg.items() if v is not None]
     if masks.value != "model" and (given or weights is not None):
         raise typer.BadParameter(f"{', '.join(given or ['--weights'])}: segmentation options need --masks model")

@@ -10,11 +10,11 @@ from typing import Annotated
 
 import typer
 
-from sunkit.seg.predict_config import BACKENDS, TARGETS, PredictConfig
+from sunkit.seg.predict_config import BACKENDS, EDGE_CROP_FUSIONS, TARGETS, PredictConfig
 
 __all__ = [
-    "Backend", "CentreLook", "CentreLookDeg", "Conf", "Device", "EdgeCropScales", "EdgeWeights", "FlipTta",
-    "JoinSameHead",
+    "Backend", "CentreLook", "CentreLookDeg", "Conf", "Device", "EdgeCropFlip", "EdgeCropFusion", "EdgeCropScales",
+    "EdgeWeights", "FlipTta", "JoinSameHead",
     "MaskThreshold", "RechooseAmbiguous", "Refiner", "Target", "Zoom", "predict_config",
 ]
 
@@ -41,6 +41,13 @@ EdgeCropScales = Annotated[list[float] | None, typer.Option(
     "--edge-crop-scales", help="The edge model's crops, as multiples of the zoom crop's side (1 among them; "
     "repeat the option): their edge probabilities are averaged. Each further crop costs two edge forwards. "
     f"Default: {' '.join(f'{v:g}' for v in _D.edge_crop_scales)}.")]
+EdgeCropFusion = Annotated[str | None, typer.Option(
+    "--edge-crop-fusion", help=f"How several edge crops combine: {' or '.join(EDGE_CROP_FUSIONS)} (their "
+    "probabilities averaged; or each crop's band measured and the side view's median thickness kept, by "
+    f"sunkit measure). Default: {_D.edge_crop_fusion}.")]
+EdgeCropFlip = Annotated[bool | None, typer.Option(
+    "--edge-crop-flip/--no-edge-crop-flip", help="Flip-fuse the further edge crops as the zoom crop (else one "
+    f"pass each). Default: {'on' if _D.edge_crop_flip else 'off'}.")]
 Backend = Annotated[str | None, typer.Option(
     "--backend", help=f"What runs the model: {' or '.join(BACKENDS)} (ONNX Runtime, CPU; the same masks on "
     f"the benchmark card, about twice as fast). Default: {_D.backend}.")]
@@ -73,7 +80,8 @@ def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_
                    target: str | None = None, centre_look: bool | None = None,
                    centre_look_deg: float | None = None, join_same_head: bool | None = None,
                    rechoose_ambiguous: bool | None = None,
-                   edge_crop_scales: list[float] | None = None) -> PredictConfig:
+                   edge_crop_scales: list[float] | None = None, edge_crop_fusion: str | None = None,
+                   edge_crop_flip: bool | None = None) -> PredictConfig:
     """The :class:`PredictConfig` of the options given (None: the default); ``'none'`` switches the
     refiner or the edge model off.
 
@@ -87,7 +95,8 @@ def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_
                "edge_weights": edge_weights, "backend": backend, "target": target, "centre_look": centre_look,
                "centre_look_deg": centre_look_deg, "join_same_head": join_same_head,
                "rechoose_ambiguous": rechoose_ambiguous,
-               "edge_crop_scales": tuple(edge_crop_scales) if edge_crop_scales else None}
+               "edge_crop_scales": tuple(edge_crop_scales) if edge_crop_scales else None,
+               "edge_crop_fusion": edge_crop_fusion, "edge_crop_flip": edge_crop_flip}
     config = PredictConfig(**{k: v for k, v in options.items() if v is not None})
     if refiner is not None and refiner.lower() == "none":
         config = config.replace(refiner=None)

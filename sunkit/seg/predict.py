@@ -157,7 +157,7 @@ class Predictor:
 
     def predict(self, color: np.ndarray, *, view: str | None = None,
                 choose: Callable[[SegResult], int | None] | None = None,
-                depth_mm: np.ndarray | None = None) -> SegResult:
+                depth_mm: np.ndarray | None = None, variants: list[SegResult] | None = None) -> SegResult:
         """Segment one RGB image.
 
         Parameters
@@ -176,6 +176,10 @@ class Predictor:
         depth_mm : (H, W) float, keyword-only
             The capture's depth in mm (0 = none), aligned with ``color``; needed only when
             :attr:`needs_depth` (and then cut with the zoom crop for the edge model).
+        variants : list, keyword-only
+            With an edge model and ``edge_crop_fusion="median"``: receives, per further crop of
+            ``edge_crop_scales``, the returned result with that crop's disc edge in place of the
+            zoom crop's (image pixels); left empty otherwise.
 
         Returns
         -------
@@ -206,10 +210,15 @@ class Predictor:
             else:
                 soft = self._segment_soft(crop)
                 res = self.refiner.apply(crop, soft.result, soft.probs)
+            further = []
             if self.edge is not None and view != "front":
-                res = res.with_classes_from(self._edge_pass(color, window, depth_mm), (EDGE_CLASS,))
+                edge_res, further = self._edge_pass(color, window, depth_mm)
+                res = res.with_classes_from(edge_res, (EDGE_CLASS,))
             second = paste_result(res, origin, color.shape[:2])
             if len(second.scores):
+                if variants is not None:
+                    variants.extend(second.with_classes_from(paste_result(e, o, color.shape[:2]), (EDGE_CLASS,))
+                                    for e, o in further)
                 return second
         return first.above(cfg.conf)
 
@@ -259,36 +268,53 @@ class Predictor:
         side = max(box[2] - box[0], box[3] - box[1]) * self.config.zoom_margin
         return ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2), side
 
-    def _edge_pass(self, color: np.ndarray, window: tuple[tuple[float, float], float],
-                   depth_mm: np.ndarray | None) -> SegResult:
+    def _edge_pass(self, color: np.ndarray, window: tuple[tuple[float, float], float], depth_mm: np.ndarray | None
+                   ) -> tuple[SegResult, list[tuple[SegResult, tuple[int, int]]]]:
         """The edge model's detections on the zoom crop ``window`` (centre, side; in the crop's
-        pixels), over the crops of ``edge_crop_scales`` fused (:func:`sunkit.seg.tta.fuse_crops`)."""
+        pixels), over the crops of ``edge_crop_scales`` fused (:func:`sunkit.seg.tta.fuse_crops`),
+        and, with ``edge_crop_fusion="median"``, the further crops' own (crop pixels, origin)."""
+        cfg, edge = self.config, self.edge
         centre, side = window
-        scales = self.config.edge_crop_scales
         crops, origins = [], []
-        for scale in scales:
+        for scale in cfg.edge_crop_scales:
             crop, origin = crop_square(color, centre, side * scale)
-            if self.edge.in_channels == 4:
+            if edge.in_channels == 4:
                 crop = with_depth(crop, crop_square(depth_mm, centre, side * scale, color=0)[0])
             crops.append(crop)
             origins.append(origin)
-        if len(scales) == 1:
-            return self.edge._segment(crops[0])
-        edge = self.edge
-        fused = fuse_crops(edge._segment_soft_many(crops), origins, scales.index(1.0), EDGE_CLASS,
+        base = cfg.edge_crop_scales.index(1.0)
+        if len(crops) == 1 or cfg.edge_crop_fusion == "median":
+            own = edge._segment(crops[base])
+            if len(crops) == 1:
+                return own, []
+            flips = [cfg.edge_crop_flip] * len(crops)
+            flips[base] = False
+            others = [k for k in range(len(crops)) if k != base]
+            softs = edge._segment_soft_many([crops[k] for k in others], [flips[k] for k in others])
+            return own, [(sr.result.above(edge.config.conf), origins[k]) for sr, k in zip(softs, others, strict=True)]
+        flips = [cfg.edge_crop_flip or k == base for k in range(len(crops))]
+        fused = fuse_crops(edge._segment_soft_many(crops, flips), origins, base, EDGE_CLASS,
                            edge.config.mask_threshold[EDGE_CLASS])
-        return fused.above(edge.config.conf)
+        return fused.above(edge.config.conf), []
 
-    def _segment_soft_many(self, colors: list[np.ndarray]) -> list[SoftResult]:
-        """:meth:`_flip_fused` (or one pass with probabilities, without ``flip_tta``) of several
-        images, down to ``min(conf, zoom_conf)``, sent through the model as one batch."""
+    def _segment_soft_many(self, colors: list[np.ndarray], flips: list[bool]) -> list[SoftResult]:
+        """Several images down to ``min(conf, zoom_conf)``, each fused with its mirror image
+        (:meth:`_flip_fused`) where ``flips`` says so and this config's ``flip_tta`` is on, else one
+        pass with probabilities; sent through the model as one batch."""
         low = min(self.config.conf, self.config.zoom_conf)
-        if not self.config.flip_tta:
-            return [SoftResult(one.result, place_probabilities(one.best, c.shape[:2], set(one.result.classes.tolist())))
-                    for one, c in zip(self._runs(colors, conf=low, with_probs=True), colors, strict=True)]
-        both = [x for c in colors for x in (c, np.ascontiguousarray(c[:, ::-1]))]
-        runs = self._runs(both, conf=low, with_probs=True)
-        return [fuse_mirrored(runs[2 * i].result, runs[2 * i].best, runs[2 * i + 1].best) for i in range(len(colors))]
+        mirror = [bool(f) and self.config.flip_tta for f in flips]
+        images = [x for c, m in zip(colors, mirror, strict=True)
+                  for x in ((c, np.ascontiguousarray(c[:, ::-1])) if m else (c,))]
+        runs = iter(self._runs(images, conf=low, with_probs=True))
+        out = []
+        for c, m in zip(colors, mirror, strict=True):
+            one = next(runs)
+            if m:
+                out.append(fuse_mirrored(one.result, one.best, next(runs).best))
+            else:
+                out.append(SoftResult(one.result, place_probabilities(one.best, c.shape[:2],
+                                                                      set(one.result.classes.tolist()))))
+        return out
 
     def _segment(self, color: np.ndarray) -> SegResult:
         """One pass at ``conf``, fused with the mirrored image's pass when ``flip_tta``."""

@@ -16,13 +16,15 @@ import numpy as np
 
 from sunkit.errors import ValidationError
 
-__all__ = ["BACKENDS", "MERGE_MODES", "PredictConfig"]
+__all__ = ["BACKENDS", "EDGE_CROP_FUSIONS", "MERGE_MODES", "PredictConfig"]
 
 MERGE_MODES = ("best", "union")
 #: Inference backends of the predictor (:attr:`PredictConfig.backend`).
 BACKENDS = ("torch", "onnx")
 #: How the head to measure is chosen among several (:attr:`PredictConfig.target`).
 TARGETS = ("top", "central")
+#: How the edge model's crops are combined (:attr:`PredictConfig.edge_crop_fusion`).
+EDGE_CROP_FUSIONS = ("probabilities", "median")
 
 
 @dataclass(frozen=True)
@@ -100,6 +102,14 @@ class PredictConfig:
         (:func:`sunkit.seg.tta.fuse_crops`). ``(1.0,)``: the zoom crop alone. Where a band's
         outline falls moves with the crop ("How much of the thickness error is where the crop
         falls", ``benchmarks/segmentation.md``); each further crop costs two edge forwards.
+    edge_crop_fusion : {"probabilities", "median"}
+        With several ``edge_crop_scales``: fuse the crops' edge probabilities (above), or keep
+        each further crop's disc edge apart (:meth:`~sunkit.seg.predict.Predictor.predict`
+        ``variants``) so that where sunkit measures captures the side view is measured once per
+        crop and keeps the measurement of the median thickness (:mod:`sunkit.batch.edge_crops`).
+    edge_crop_flip : bool
+        The further crops (scale not 1) are flip-fused as the zoom crop is (with ``flip_tta``);
+        False: one unmirrored pass each, one edge forward per further crop instead of two.
     backend : {"torch", "onnx"}
         What runs the model's forward: torch eager (the training and reference path), or ONNX
         Runtime on the CPU (:mod:`sunkit.seg.onnx_backend`: the weights exported once, cached by
@@ -155,6 +165,8 @@ class PredictConfig:
     refiner: str | None = "auto"
     edge_weights: str | None = "auto"
     edge_crop_scales: tuple[float, ...] = (1.0,)
+    edge_crop_fusion: str = "probabilities"
+    edge_crop_flip: bool = True
     backend: str = "onnx"
     target: str = "central"
     centre_look: bool = True
@@ -217,6 +229,10 @@ class PredictConfig:
             raise ValidationError("edge_crop_scales: expected multiples of the zoom crop's side in [0.5, 2] "
                                   f"with 1.0 among them, got {self.edge_crop_scales!r}")
         put("edge_crop_scales", scales)
+        if self.edge_crop_fusion not in EDGE_CROP_FUSIONS:
+            raise ValidationError(f"edge_crop_fusion: expected one of {', '.join(EDGE_CROP_FUSIONS)}, "
+                                  f"got {self.edge_crop_fusion!r}")
+        put("edge_crop_flip", bool(self.edge_crop_flip))
 
     def replace(self, **changes) -> PredictConfig:
         """A copy with ``changes`` applied (validated again)."""
