@@ -93,6 +93,7 @@ FLAG_TEXT = {
     "target_ambiguous": "the image showed several heads and two were about as likely to be the plant measured",
     "target_rechosen": ("the first choice of head disagreed with the side view; the runner-up, which agrees with "
                         "it, was measured instead"),
+    "edge_crops_median": "the side view was measured once per edge crop; the measurement of median thickness is shown",
 }
 """What each quality flag of ``views.csv`` / ``plants.csv`` means, in words (the report's glossary)."""
 
