@@ -3,12 +3,16 @@
 Usage::
 
     .venv/bin/python benchmarks/refuse.py RUN TRUTH_CSV [RUN TRUTH_CSV ...] --disagree-rule larger front
+    .venv/bin/python benchmarks/refuse.py RUN TRUTH_CSV [RUN TRUTH_CSV ...] --withhold-ambiguous
 
 ``RUN`` is the output folder of ``sunkit measure`` (its ``views.csv`` and ``provenance.json``).
 Each plant's views (``views.csv``, values as written: 0.01 mm) go through
 :func:`sunkit.measure.fuse_plant` with the run's ``fuse`` rule and each ``disagree_rule`` given;
 the plants are scored against ``TRUTH_CSV`` as ``eval_field.py`` scores them, per run and over all
 runs together (``benchmarks/field.md``, "Two views that disagree on field scenes").
+``--withhold-ambiguous`` instead fuses every run with the default rule, without and with
+``fuse_plant(withhold_ambiguous=True)`` (``benchmarks/field.md``, "A close call that nothing
+confirms").
 """
 
 from __future__ import annotations
@@ -46,25 +50,32 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("pairs", nargs="+", help="RUN TRUTH_CSV pairs")
     ap.add_argument("--disagree-rule", nargs="+", default=["larger", "front"])
+    ap.add_argument("--withhold-ambiguous", action="store_true",
+                    help="compare withhold_ambiguous off and on (the default disagree rule) instead")
     args = ap.parse_args(argv)
     if len(args.pairs) % 2:
         ap.error("give RUN TRUTH_CSV pairs")
     from eval_field import score, score_pooled
 
     runs = [(Path(a), Path(b)) for a, b in zip(args.pairs[::2], args.pairs[1::2], strict=True)]
-    cols = ["diameter_mape", "diameter_r2", "diameter_off_15pct", "diameter_off_15pct_unflagged", "diameter_worst_pct"]
-    print("| run | disagree_rule | " + " | ".join(cols) + " |")
+    cols = ["diameter_mape", "diameter_r2", "diameter_coverage", "diameter_off_15pct", "diameter_off_15pct_unflagged",
+            "diameter_worst_pct"]
+    if args.withhold_ambiguous:
+        settings = [(f"withhold_ambiguous={on}", {"withhold_ambiguous": on}) for on in (False, True)]
+    else:
+        settings = [(rule, {"disagree_rule": rule}) for rule in args.disagree_rule]
+    print("| run | fusion | " + " | ".join(cols) + " |")
     print("|---" * (len(cols) + 2) + "|")
-    for rule in args.disagree_rule:
+    for label, fusion in settings:
         fused = []
         for run, truth in runs:
-            plants = refuse(run, disagree_rule=rule)
+            plants = refuse(run, **fusion)
             s = score(plants, truth)
-            print(f"| {run} | {rule} | " + " | ".join(str(s[c]) for c in cols) + " |")
+            print(f"| {run} | {label} | " + " | ".join(str(s[c]) for c in cols) + " |")
             fused.append((plants, truth))
         if len(runs) > 1:
             s = score_pooled(fused)
-            print(f"| all {len(runs)} runs | {rule} | " + " | ".join(str(s[c]) for c in cols) + " |")
+            print(f"| all {len(runs)} runs | {label} | " + " | ".join(str(s[c]) for c in cols) + " |")
     return 0
 
 

@@ -45,3 +45,21 @@ def test_fuse_plant_ignores_failed_views():
 def test_fuse_plant_rejects_bad_fuse():
     with pytest.raises(ValidationError, match="fuse"):
         fuse_plant([], fuse="median")
+
+
+def test_fuse_plant_withholds_a_close_call_that_no_second_view_confirms():
+    close = ViewMeasurement("p1", "front", diameter_mm=288.0, flags="target_ambiguous")
+    failed_side = ViewMeasurement("p1", "side", status="failed", error="no disc_edge pixels")
+    assert fuse_plant([close, failed_side]).diameter_mm == 288.0  # off by default
+    pm = fuse_plant([close, failed_side], withhold_ambiguous=True)
+    assert math.isnan(pm.diameter_mm) and math.isnan(pm.diameter_u_mm)
+    assert (pm.diameter_source, pm.diameter_reason) == ("none", "only_view_ambiguous")
+    assert pm.diameter_front_mm == 288.0 and "front:target_ambiguous" in pm.flags  # the view's value stays
+    side_only = ViewMeasurement("p1", "side", diameter_mm=150.0, thickness_mm=30.0, flags="target_ambiguous")
+    pm = fuse_plant([side_only], withhold_ambiguous=True)
+    assert math.isnan(pm.diameter_mm) and pm.thickness_mm == 30.0  # only the diameter is withheld
+    # a second view confirms or not: the two-view rules decide, as without the setting
+    side = ViewMeasurement("p1", "side", diameter_mm=280.0, thickness_mm=30.0)
+    assert fuse_plant([close, side], withhold_ambiguous=True).diameter_mm == fuse_plant([close, side]).diameter_mm
+    clear = ViewMeasurement("p1", "front", diameter_mm=200.0)
+    assert fuse_plant([clear, failed_side], withhold_ambiguous=True).diameter_mm == 200.0

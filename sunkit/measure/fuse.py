@@ -33,6 +33,7 @@ def fuse_plant(
     views: list[ViewMeasurement], *, fuse: str = "mean", plant_id: str | None = None, occluded_gap: float = 0.15,
     min_front_arc: float = 0.5, disagree_k: float = 3.0, disagree_floor: float = 0.12,
     disagree_rule: str = "front_unless_elongated", min_front_axis_ratio: float = 0.8,
+    withhold_ambiguous: bool = False,
 ) -> PlantMeasurement:
     """Fuse the view measurements of one plant.
 
@@ -97,6 +98,10 @@ def fuse_plant(
         ``front``, against 6.91 % for ``larger``).
     min_front_axis_ratio : float, keyword-only
         See ``disagree_rule``, in (0, 1].
+    withhold_ambiguous : bool, keyword-only
+        A diameter that would come from one view only, that view flagged ``target_ambiguous``
+        (two heads about as likely to be the plant, and no second view to confirm which), is
+        withheld: NaN, ``diameter_source`` ``none``, ``diameter_reason`` ``only_view_ambiguous``.
 
     Returns
     -------
@@ -137,6 +142,8 @@ def fuse_plant(
     elif len(avail) == 1:
         diameter, source = avail[0], ("front" if math.isfinite(d_front) else "side")
         reason = "only_front" if source == "front" else "only_side"
+        if withhold_ambiguous and any("target_ambiguous" in v.flags.split(";") for v in ok if v.view == source):
+            diameter, source, reason = float("nan"), "none", "only_view_ambiguous"
     else:
         trust_front = _trust_front(ok, disagree_rule, min_front_axis_ratio)
         diameter, source, reason = _two_views(d_front, d_side, fuse, math.inf if trust_front else occluded_gap)
