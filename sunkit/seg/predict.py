@@ -287,10 +287,8 @@ class Predictor:
             own = edge._segment(crops[base])
             if len(crops) == 1:
                 return own, []
-            flips = [cfg.edge_crop_flip] * len(crops)
-            flips[base] = False
             others = [k for k in range(len(crops)) if k != base]
-            softs = edge._segment_soft_many([crops[k] for k in others], [flips[k] for k in others])
+            softs = edge._segment_soft_many([crops[k] for k in others], [cfg.edge_crop_flip] * len(others))
             return own, [(sr.result.above(edge.config.conf), origins[k]) for sr, k in zip(softs, others, strict=True)]
         flips = [cfg.edge_crop_flip or k == base for k in range(len(crops))]
         fused = fuse_crops(edge._segment_soft_many(crops, flips), origins, base, EDGE_CLASS,
