@@ -4,7 +4,8 @@ Usage::
 
     .venv/bin/python benchmarks/train_edge.py --out runs/edge_gpu [--device cuda] [--crops 100000]
         [--render-workers 16] [--loader-workers 8] [--batch 64] [--imgsz 320] [--epochs 60]
-        [--max-batches 250] [--lr0 0.001] [--seed 5000] [--init sunkit/weights/mbla-yolo.pt]
+        [--max-batches 250] [--lr0 0.001] [--seed 5000] [--init sunkit/weights/mbla-yolo.pt | none]
+        [--model-scale n|s|m]
 
 Steps, each skipped when its output exists (a killed run goes on where it stopped):
 
@@ -15,6 +16,10 @@ Steps, each skipped when its output exists (a killed run goes on where it stoppe
    data-loading processes, resumed from ``OUT/train/last.pt``;
 3. the export ``OUT/edge.pt`` (the last epoch's EMA weights) for ``PredictConfig.edge_weights`` /
    ``sunkit segment --edge-weights``.
+
+``--model-scale s --init none`` trains a wider edge model from scratch (no wider weights exist to
+start from): the capacity axis that one CPU core cannot reach (``benchmarks/segmentation.md``,
+"can it fit 200 crops?").
 
 Score it with ``benchmarks/edge_learning_curve.py eval data/lc_eval/tune_s777 --out DIR --edge
 OUT/edge.pt``. ``--device cpu`` with tiny settings runs the same steps on a laptop (the test does).
@@ -46,7 +51,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--epochs", type=int, default=60)
     p.add_argument("--max-batches", type=int, default=250)
     p.add_argument("--lr0", type=float, default=1e-3)
-    p.add_argument("--init", type=Path, default=ROOT / "sunkit" / "weights" / "mbla-yolo.pt")
+    p.add_argument("--init", default=str(ROOT / "sunkit" / "weights" / "mbla-yolo.pt"),
+                   help="weights whose edge-class row starts the model, or 'none' (from scratch)")
+    p.add_argument("--model-scale", default=None, choices=["n", "s", "m"],
+                   help="the model's width and depth (default: the recipe's, n)")
     p.add_argument("--recipe", type=Path, default=ROOT / "benchmarks" / "recipes" / "edge.learning_curve.train.yaml")
     ns = p.parse_args(argv)
 
@@ -67,17 +75,26 @@ def main(argv: list[str] | None = None) -> int:
         cfg = TrainConfig.from_yaml(ns.recipe).replace(
             data=str(csv), out=str(run), device=ns.device, amp=ns.device.startswith("cuda"),
             workers=ns.loader_workers, threads=ns.threads, batch=ns.batch, nbs=ns.batch, imgsz=ns.imgsz,
-            epochs=ns.epochs, max_batches=ns.max_batches, lr0=ns.lr0, init_weights=str(ns.init),
-            resume=(run / "last.pt").is_file(),
+            epochs=ns.epochs, max_batches=ns.max_batches, lr0=ns.lr0, resume=(run / "last.pt").is_file(),
+            **_start(ns.init, ns.model_scale),
         )
         t = time.perf_counter()
         train(cfg)
         times["train_s"] = round(time.perf_counter() - t, 1)
-        export_weights(run / "last.pt", weights)
+        export_weights(run / "last.pt", weights, max_mb=64.0)  # an s-scale export is about 20 MiB
     summary = {"weights": str(weights), "crops": ns.crops, "device": ns.device, **times}
     (out / "train_edge.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary))
     return 0
+
+
+def _start(init: str, scale: str | None) -> dict:
+    """The TrainConfig fields of where the model starts: ``init``'s weights (their edge row), or
+    from scratch for ``init`` ``none``; and ``scale`` when given."""
+    out: dict = {} if scale is None else {"model_scale": scale}
+    if init.lower() == "none":
+        return {**out, "init_weights": None, "init_classes": None}
+    return {**out, "init_weights": init}
 
 
 if __name__ == "__main__":

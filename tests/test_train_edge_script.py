@@ -29,3 +29,17 @@ def test_train_edge_script_runs_end_to_end_on_the_cpu(tmp_path):
     assert meta["classes"] == [1] and meta["imgsz"] == 64
     again = subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=600)
     assert "train_s" not in json.loads(again.stdout.strip().splitlines()[-1])  # nothing left to train
+
+
+@pytest.mark.slow
+def test_train_edge_script_trains_a_wider_model_from_scratch(tmp_path):
+    cmd = [sys.executable, str(ROOT / "benchmarks" / "train_edge.py"), "--out", str(tmp_path / "s"),
+           "--device", "cpu", "--crops", "2", "--render-workers", "1", "--loader-workers", "0", "--threads", "1",
+           "--batch", "2", "--imgsz", "64", "--epochs", "1", "--max-batches", "1", "--model-scale", "s",
+           "--init", "none"]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=600)
+    from sunkit.seg.weights import load_weights
+
+    model, meta = load_weights(tmp_path / "s" / "edge.pt")
+    assert meta["classes"] == [1]
+    assert sum(p.numel() for p in model.parameters()) > 10_000_000  # the s width (n: 2.7 M)
