@@ -39,7 +39,7 @@ EdgeWeights = Annotated[str | None, typer.Option(
     "`sunkit train` with classes [1], 'none', or 'auto' (the shipped one when it exists). Default: auto.")]
 EdgeCropScales = Annotated[list[float] | None, typer.Option(
     "--edge-crop-scales", help="The edge model's crops, as multiples of the zoom crop's side (1 among them; "
-    "repeat the option): their edge probabilities are averaged. Each further crop costs two edge forwards. "
+    "repeat the option), combined as --edge-crop-fusion says. Each further crop costs one or two edge forwards. "
     f"Default: {' '.join(f'{v:g}' for v in _D.edge_crop_scales)}.")]
 EdgeCropFusion = Annotated[str | None, typer.Option(
     "--edge-crop-fusion", help=f"How several edge crops combine: {' or '.join(EDGE_CROP_FUSIONS)} (their "

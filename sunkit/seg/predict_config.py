@@ -96,12 +96,13 @@ class PredictConfig:
         ``mask_threshold``. In :attr:`Predictor.config` it records the model in use.
     edge_crop_scales : tuple of float
         The crops the edge model segments, as multiples of the zoom crop's side around its centre
-        (1.0, the zoom crop itself, always among them): each is flip-fused as one crop is, and the
-        edge probabilities of the crops that find the band are averaged in image pixels and
-        thresholded at the edge threshold, with the mean box and the mean score over every crop
-        (:func:`sunkit.seg.tta.fuse_crops`). ``(1.0,)``: the zoom crop alone. Where a band's
-        outline falls moves with the crop ("How much of the thickness error is where the crop
-        falls", ``benchmarks/segmentation.md``); each further crop costs two edge forwards.
+        (1.0, the zoom crop itself, always among them), each flip-fused as one crop is (see
+        ``edge_crop_flip``); by default (``edge_crop_fusion``) the edge probabilities of the crops
+        that find the band are averaged in image pixels and thresholded at the edge threshold,
+        with the mean box and the mean score over every crop (:func:`sunkit.seg.tta.fuse_crops`).
+        ``(1.0,)``: the zoom crop alone. Where a band's outline falls moves with the crop ("How
+        much of the thickness error is where the crop falls", ``benchmarks/segmentation.md``);
+        each further crop costs one or two edge forwards.
     edge_crop_fusion : {"probabilities", "median"}
         With several ``edge_crop_scales``: fuse the crops' edge probabilities (above), or keep
         each further crop's disc edge apart (:meth:`~sunkit.seg.predict.Predictor.predict`
