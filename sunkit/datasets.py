@@ -169,7 +169,9 @@ def verify_dataset(folder: str | Path, card: DatasetCard | str | Path) -> dict:
     Raises
     ------
     ValidationError
-        The file count or the checksum of ``samples.csv`` differs from the card (both named).
+        The file count or the checksum of ``samples.csv`` differs from the card (both named; with
+        the checksum alone, the message says that the generator's bytes can differ between
+        processors).
     DataFileError
         ``folder`` has no ``samples.csv``.
     """
@@ -188,7 +190,12 @@ def verify_dataset(folder: str | Path, card: DatasetCard | str | Path) -> dict:
             f"samples.csv sha256 {found['samples_sha256'][:12]}..., card expects {card.samples_sha256[:12]}..."
         )
     if problems:
-        raise ValidationError(f"{folder}: does not match card {card.source or card.name}: " + "; ".join(problems))
+        hint = ""
+        if len(problems) == 1 and card.samples_sha256 and found["samples_sha256"] != card.samples_sha256:
+            hint = ("; the file count matches: a folder the card's generator built on another kind of processor "
+                    "can differ by a few pixels (data_manifests/README.md, 'What a card holds')")
+        raise ValidationError(f"{folder}: does not match card {card.source or card.name}: " + "; ".join(problems)
+                              + hint)
     return found
 
 

@@ -130,8 +130,14 @@ def test_ensure_dataset_builds_and_verifies_a_card(small_set, tmp_path):
     assert built.built and _snapshot(built.folder) == _snapshot(small_set.folder)
     assert not ensure_dataset(good, tmp_path / "card").built
     bad = DatasetCard(name="bad", description="test", generator=SMALL, files=found["files"], samples_sha256="0" * 64)
-    with pytest.raises(ValidationError, match="does not match card"):
+    with pytest.raises(ValidationError, match="does not match card") as err:
         ensure_dataset(bad, tmp_path / "bad")
+    assert "the file count matches" in str(err.value)  # only the checksum: the processor hint
+    worse = DatasetCard(name="worse", description="test", generator=SMALL, files=found["files"] + 1,
+                        samples_sha256="0" * 64)
+    with pytest.raises(ValidationError, match="files, card 'worse' expects") as err:
+        verify_dataset(tmp_path / "bad", worse)
+    assert "the file count matches" not in str(err.value)
 
 
 @pytest.mark.parametrize(("params", "message"), [
