@@ -212,7 +212,7 @@ class Predictor:
                 res = self.refiner.apply(crop, soft.result, soft.probs)
             further = []
             if self.edge is not None and view != "front":
-                edge_res, further = self._edge_pass(color, window, depth_mm)
+                edge_res, further = self._edge_pass(color, window, depth_mm, (crop, origin))
                 res = res.with_classes_from(edge_res, (EDGE_CLASS,))
             second = paste_result(res, origin, color.shape[:2])
             if len(second.scores):
@@ -268,16 +268,17 @@ class Predictor:
         side = max(box[2] - box[0], box[3] - box[1]) * self.config.zoom_margin
         return ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2), side
 
-    def _edge_pass(self, color: np.ndarray, window: tuple[tuple[float, float], float], depth_mm: np.ndarray | None
-                   ) -> tuple[SegResult, list[tuple[SegResult, tuple[int, int]]]]:
-        """The edge model's detections on the zoom crop ``window`` (centre, side; in the crop's
-        pixels), over the crops of ``edge_crop_scales`` fused (:func:`sunkit.seg.tta.fuse_crops`),
-        and, with ``edge_crop_fusion="median"``, the further crops' own (crop pixels, origin)."""
+    def _edge_pass(self, color: np.ndarray, window: tuple[tuple[float, float], float], depth_mm: np.ndarray | None,
+                   zoom_crop: tuple[np.ndarray, tuple[int, int]]) -> tuple[SegResult, list[tuple[SegResult, tuple[int, int]]]]:
+        """The edge model's detections on the zoom crop ``window`` (centre, side; ``zoom_crop`` its
+        colour and origin, already cut; in the crop's pixels), over the crops of ``edge_crop_scales`` fused
+        (:func:`sunkit.seg.tta.fuse_crops`), and, with ``edge_crop_fusion="median"``, the further
+        crops' own (crop pixels, origin)."""
         cfg, edge = self.config, self.edge
         centre, side = window
         crops, origins = [], []
         for scale in cfg.edge_crop_scales:
-            crop, origin = crop_square(color, centre, side * scale)
+            crop, origin = zoom_crop if scale == 1.0 else crop_square(color, centre, side * scale)
             if edge.in_channels == 4:
                 crop = with_depth(crop, crop_square(depth_mm, centre, side * scale, color=0)[0])
             crops.append(crop)

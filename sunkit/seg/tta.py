@@ -99,15 +99,20 @@ def fuse_mirrored(res: SegResult, soft: dict[int, SoftMask], soft_m: dict[int, S
             boxes.append(res.boxes[k])
             scores.append(res.scores[k])
             classes.append(c)
+    return SoftResult(_by_score(inst, boxes, scores, classes, res), maps)
+
+
+def _by_score(inst: list, boxes: list, scores: list, classes: list, like: SegResult) -> SegResult:
+    """Detections (masks, xyxy boxes, scores, classes) as a result sorted by score (stable), with
+    ``like``'s image size, class count and merge rule."""
+    h0, w0 = like.masks.shape[1:]
     if not scores:
-        out = SegResult.from_detections(np.zeros((0, h0, w0), bool), np.zeros((0, 4)), np.zeros(0),
-                                        np.zeros(0, np.int64), res.masks.shape[0], res.merge)
-    else:
-        order = np.argsort(-np.asarray(scores), kind="stable")
-        out = SegResult.from_detections(np.stack(inst)[order], np.asarray(boxes, np.float64)[order],
-                                        np.asarray(scores)[order], np.asarray(classes, np.int64)[order],
-                                        res.masks.shape[0], res.merge)
-    return SoftResult(out, maps)
+        return SegResult.from_detections(np.zeros((0, h0, w0), bool), np.zeros((0, 4)), np.zeros(0),
+                                         np.zeros(0, np.int64), like.masks.shape[0], like.merge)
+    order = np.argsort(-np.asarray(scores), kind="stable")
+    return SegResult.from_detections(np.stack(inst)[order], np.asarray(boxes, np.float64)[order],
+                                     np.asarray(scores)[order], np.asarray(classes, np.int64)[order],
+                                     like.masks.shape[0], like.merge)
 
 
 def fuse_crops(softs: list[SoftResult], origins: list[tuple[int, int]], base: int, cls: int,
@@ -170,10 +175,4 @@ def fuse_crops(softs: list[SoftResult], origins: list[tuple[int, int]], base: in
         bxs.append(np.mean(boxes, axis=0))
         scs.append(score / len(softs))
         labels.append(cls)
-    if not scs:
-        return SegResult.from_detections(np.zeros((0, h0, w0), bool), np.zeros((0, 4)), np.zeros(0),
-                                         np.zeros(0, np.int64), ref.masks.shape[0], ref.merge)
-    order = np.argsort(-np.asarray(scs), kind="stable")
-    return SegResult.from_detections(np.stack(inst)[order], np.asarray(bxs, np.float64)[order],
-                                     np.asarray(scs)[order], np.asarray(labels, np.int64)[order],
-                                     ref.masks.shape[0], ref.merge)
+    return _by_score(inst, bxs, scs, labels, ref)
