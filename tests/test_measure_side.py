@@ -109,3 +109,16 @@ def test_disc_axis_sparse_needs_enough_scattered_points():
     cap, masks = _scattered_disc_depth(share_lost=0.999)
     vm = measure_view(cap, masks, view="side", config=MeasureConfig(disc_axis_sparse=True))
     assert "disc_axis_sparse" not in vm.flags and vm.axis_source == "band"
+
+
+def test_label_masks_find_an_edge_on_band_axis_from_fewer_points():
+    # a head seen exactly edge-on at 1.8 m: no disc face, 170 band points (between the label
+    # defaults' 100 and the class defaults' 200)
+    cap, masks = side_head(towards_deg=0, center=(0, 0, 1800))
+    model = measure_view(cap, masks, view="side")
+    assert model.axis_source == "band" and 100 <= model.n_points < 200
+    assert math.isnan(model.thickness_mm) and "thickness_withheld_few_band_points" in model.flags
+    labels = measure_view(cap, masks, view="side", config=MeasureConfig.for_masks("labels"))
+    assert labels.status == "ok" and "thickness_withheld_few_band_points" not in labels.flags
+    assert labels.thickness_mm == pytest.approx(30.0, rel=0.1)
+    assert labels.diameter_mm == pytest.approx(model.diameter_mm)

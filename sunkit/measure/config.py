@@ -72,7 +72,9 @@ class MeasureConfig:
     min_band_points_axis : int
         Band depth points needed to find the head axis from the band alone (no disc surface
         visible); with fewer the thickness is withheld (NaN, flag
-        ``thickness_withheld_few_band_points``) and only the side diameter is reported.
+        ``thickness_withheld_few_band_points``) and only the side diameter is reported. Label
+        masks (:meth:`for_masks`) take 100, the default ``min_points``: a labelled band that can
+        be measured at all gives its axis (``benchmarks/measurement.md``, candidate E).
     min_curve_points : int
         ``planes`` thickness: outline points needed on each of the band's two boundary planes.
         With fewer, one boundary (the disc margin or the back edge) is hidden, by petals or bracts
@@ -329,8 +331,8 @@ class MeasureConfig:
         ----------
         masks : {"labels", "model"}
             Label masks (annotations: the outlines are where they are drawn) turn on
-            ``disc_axis_sparse`` and off ``stray_drop_no_depth``, with the class defaults'
-            uncertainty constants; a model's masks keep those class defaults (its side-view disc
+            ``disc_axis_sparse``, off ``stray_drop_no_depth`` and lower ``min_band_points_axis`` to
+            100, with the class defaults' uncertainty constants; a model's masks keep those class defaults (its side-view disc
             mask is too loose for a normal from scattered depth, and its specks on the sky are
             errors) but place their outlines less exactly than a label: their boundary constants
             ``u_edge_disc_px`` 1.0 and ``u_edge_band_px`` 4.0 px were chosen on model-mask tuning
@@ -344,7 +346,7 @@ class MeasureConfig:
 
 
 _MASK_DEFAULTS: dict[str, dict[str, Any]] = {
-    "labels": {"disc_axis_sparse": True, "stray_drop_no_depth": False},
+    "labels": {"disc_axis_sparse": True, "stray_drop_no_depth": False, "min_band_points_axis": 100},
     "model": {"u_edge_disc_px": 1.0, "u_edge_band_px": 4.0},
 }
 """What :meth:`MeasureConfig.for_masks` changes from the class defaults, per mask source."""
