@@ -57,3 +57,29 @@ def test_pooled_scores_of_one_run_twice_are_its_own_score(tmp_path):
     out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "pool_field.py"), str(tmp_path / "m"), str(data)],
                          check=True, capture_output=True, text=True, timeout=120).stdout
     assert '"diameter_mape": ' + str(one["diameter_mape"]) in out
+
+
+def test_oracle_axis_measures_a_models_polygons_with_the_label_runs_axis(tmp_path):
+    import json
+    import shutil
+
+    import sunkit.measure.side as side
+    from oracle_axis import label_axes, main
+
+    data = generate_dataset(tmp_path / "d", n_plants=2, seed=5, image_scale=0.5, progress=False).parent
+    run_measure(data / "samples.csv", tmp_path / "lab", masks="labels", progress=False)
+    axes = label_axes(tmp_path / "lab")
+    assert sorted(axes) == ["p0001", "p0002"] and all(abs(np.linalg.norm(a) - 1) < 1e-6 for a in axes.values())
+    seg = tmp_path / "seg"  # the label polygons stand in for a model's
+    seg.mkdir()
+    for pid in axes:
+        shutil.copy(data / "captures" / f"{pid}_side_labels.txt", seg / f"{pid}_side_color.txt")
+    search = side._search_band
+    main([str(data), str(seg), str(tmp_path / "lab"), "--out", str(tmp_path / "e.csv")])
+    assert side._search_band is search  # the oracle's patch is undone
+    e = pd.read_csv(tmp_path / "e.csv").dropna()
+    assert len(e) >= 1
+    # the label run's axis (found with the label defaults) is at least as good as the one the
+    # model defaults find in the same masks, and the two runs differ: the oracle took effect
+    assert (e["oracle_axis_pct"].abs() <= e["own_pct"].abs() + 1.0).all()
+    assert not np.allclose(e["oracle_axis_pct"], e["own_pct"])
