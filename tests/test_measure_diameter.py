@@ -31,3 +31,42 @@ def test_fit_ellipse_recovers_orientation():
     assert (cx, cy, aa, bb) == pytest.approx((5, -3, 80, 60), abs=1e-6)
     assert ang == pytest.approx(th, abs=1e-6)
     assert w.all()
+
+
+def _with_protrusions(n: int = 2000, seed: int = 1) -> np.ndarray:
+    """A 200 x 180 mm ellipse outline whose lower third runs out into three petal-shaped lobes
+    (a mask that ran into the head's own petals), with 0.2 mm noise; (n, 3) points at z = 500 mm."""
+    phi = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    r = np.ones_like(phi)
+    for c in (-2.0, -1.6, -1.2):  # lobes 35 mm out, about 0.25 rad wide each
+        r = r + (35 / 95.0) * np.clip(1 - np.abs(np.angle(np.exp(1j * (phi - c)))) / 0.13, 0, None)
+    xy = np.column_stack([100 * r * np.cos(phi), 90 * r * np.sin(phi)])
+    xy += np.random.default_rng(seed).normal(0, 0.2, xy.shape)
+    return np.column_stack([xy, np.full(n, 500.0)])
+
+
+def test_consensus_start_keeps_protrusions_out_of_the_ellipse():
+    pts = _with_protrusions()
+    n = np.array([0, 0, -1.0])
+    plain = measure_diameter(pts, normal=n, envelope_tol_mm=0.5)
+    assert plain.diameter_mm > 215  # the lobes pull the envelope's fit (or the hull guard) outwards
+    cons = measure_diameter(pts, normal=n, envelope_tol_mm=0.5, consensus_tol_mm=0.75)
+    assert cons.ellipse_major_mm == pytest.approx(200.0, rel=0.01)
+    assert cons.diameter_mm == pytest.approx(200.0, rel=0.01)  # the guard uses the points on the fit
+    assert cons.hull_diameter_mm == pytest.approx(plain.hull_diameter_mm)  # reported as before
+    assert 0.6 < cons.on_ellipse.mean() < 0.95  # the lobes are off the fit, the rest on it
+    # a clean outline: the consensus start finds the same ellipse
+    phi = np.linspace(0, 2 * np.pi, 800, endpoint=False)
+    clean = np.column_stack([100 * np.cos(phi), 90 * np.sin(phi), np.full(len(phi), 500.0)])
+    a = measure_diameter(clean, normal=n, envelope_tol_mm=0.5)
+    b = measure_diameter(clean, normal=n, envelope_tol_mm=0.5, consensus_tol_mm=0.75)
+    assert b.diameter_mm == pytest.approx(a.diameter_mm, abs=0.05)
+
+
+def test_ellipse_consensus_setting_is_checked():
+    from sunkit.errors import ValidationError
+    from sunkit.measure import MeasureConfig
+
+    assert MeasureConfig().ellipse_consensus_px == 0.0
+    with pytest.raises(ValidationError, match="ellipse_consensus_px"):
+        MeasureConfig(ellipse_consensus_px=-1.0)

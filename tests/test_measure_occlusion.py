@@ -105,6 +105,38 @@ def test_touching_neighbour_at_another_depth_is_split_off(depth_units):
     assert merged.diameter_mm > 215.0 or not merged.ok
 
 
+def _petal_lobes(cap, masks):
+    """``cap``/``masks`` with three petal lobes at the disc's own depth running out of its lower edge
+    (10 px long: the mask went on into the head's petals)."""
+    h, w = masks.shape[1:]
+    v, u = np.mgrid[0:h, 0:w]
+    cy, cx = (h - 1) / 2, (w - 1) / 2
+    lobes = np.zeros((h, w), dtype=bool)
+    for ang in np.radians([-120.0, -90.0, -60.0]):  # image y down: the lower edge
+        px, py = cx + 55 * np.cos(ang), cy - 55 * np.sin(ang)
+        lobes |= ((u - px) ** 2 + (v - py) ** 2 <= 6**2)
+    lobes &= ~masks[0]
+    depth = cap.depth.copy()
+    depth[lobes] = int(np.median(cap.depth[masks[0]]))
+    m = masks.copy()
+    m[0] |= lobes
+    return Capture(cap.color, depth, cap.intrinsics, plant_id="t"), m
+
+
+def test_consensus_ellipse_of_a_split_front_leaves_the_heads_own_petals_out():
+    cap, masks = _petal_lobes(*_neighbour(800)[:2])
+    plain = measure_view(cap, masks, view="front")
+    assert plain.ok and "mask_depth_split" in plain.flags.split(";")
+    assert plain.diameter_mm > 206.0  # the lobes, at the disc's depth, survive the split
+    cons = measure_view(cap, masks, view="front", config=MeasureConfig(ellipse_consensus_px=1.5))
+    assert cons.ok and cons.diameter_mm == pytest.approx(200.0, rel=0.015)
+    # without a split the setting changes nothing
+    cap2, masks2 = _petal_lobes(*front_head())
+    a = measure_view(cap2, masks2, view="front")
+    b = measure_view(cap2, masks2, view="front", config=MeasureConfig(ellipse_consensus_px=1.5))
+    assert "mask_depth_split" not in a.flags.split(";") and b.diameter_mm == a.diameter_mm
+
+
 def test_a_clean_disc_is_not_split():
     vm = measure_view(*front_head(noise=1.0), view="front")
     assert vm.ok and "mask_depth_split" not in vm.flags.split(";") and vm.mask_split_fraction == 0.0

@@ -165,6 +165,14 @@ class MeasureConfig:
         ellipticity is 0.93-0.97, so the circle reads about 3 % low; on the tuning set the ellipse
         through the visible arc stayed the better of the two down to the ``min_visible_outline``
         limit, hence 0 (never) by default.
+    ellipse_consensus_px : float
+        Front views whose mask the depth split cut (flag ``mask_depth_split``: a mask that ran into
+        a neighbour also runs into the head's own petals, which lie at the disc's depth and stay):
+        the ellipse fit starts from the largest set of outline points that one ellipse passes
+        within this many pixels of (at the disc's distance), not from the outer envelope, and
+        holds points outside it to the dents' threshold, so that those protrusions do not widen
+        the fit; the hull guard then takes the hull of the points on the fit. 0 (the default) =
+        off; other views are never affected.
     depth_split_margin_mm : float
         Mask pixels whose depth lies more than this off the disc surface along the line of sight
         are a touching neighbour's head (or another surface merged into the mask) and are removed
@@ -247,6 +255,7 @@ class MeasureConfig:
     exclude_hidden_outline: bool = True
     min_visible_outline: float = 0.35
     ellipse_min_visible: float = 0.0
+    ellipse_consensus_px: float = 0.0
     depth_split_margin_mm: float = 30.0
     depth_split_jump_mm: float = 15.0
     depth_split_min_share: float = 0.03
@@ -287,6 +296,10 @@ class MeasureConfig:
         for name in ("min_visible_outline", "ellipse_min_visible", "depth_split_min_share", "depth_split_open_frac"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValidationError(f"MeasureConfig.{name}: expected a fraction in [0, 1], got {getattr(self, name)}")
+        if not self.ellipse_consensus_px >= 0:
+            raise ValidationError(
+                f"MeasureConfig.ellipse_consensus_px: expected >= 0 (0 = off), got {self.ellipse_consensus_px}"
+            )
         if not self.depth_split_margin_mm >= 0:
             raise ValidationError(
                 f"MeasureConfig.depth_split_margin_mm: expected >= 0 (0 = off), got {self.depth_split_margin_mm}"

@@ -166,6 +166,28 @@ def _direct_ellipse(xy: np.ndarray, w: np.ndarray) -> np.ndarray | None:
     return np.array([x0 * sc + c[0], y0 * sc + c[1], semi.max() * sc, semi.min() * sc, phi])
 
 
+def _consensus_support(xy: np.ndarray, w: np.ndarray, tol: float, trials: int, seed: int = 0) -> np.ndarray | None:
+    """(N,) float 0/1: the points within ``tol`` of the ellipse through six of the ``w`` points that
+    has the most such points (a deterministic RANSAC); None when no sample gives an ellipse."""
+    cand = np.flatnonzero(w > 0)
+    if len(cand) < 6:
+        return None
+    rng = np.random.default_rng(seed)
+    score_idx = cand[:: max(1, len(cand) // 800)]  # the support is counted on an even subset
+    best, best_n = None, -1
+    for _ in range(trials):
+        pick = rng.choice(cand, size=6, replace=False)
+        x = _direct_ellipse(xy[pick], np.ones(6))
+        if x is None or not np.all(np.isfinite(x)):
+            continue
+        n = int(np.count_nonzero(np.abs(_ellipse_resid(x, xy[score_idx])) < tol))
+        if n > best_n:
+            best, best_n = x, n
+    if best is None:
+        return None
+    return ((np.abs(_ellipse_resid(best, xy)) < tol) & (w > 0)).astype(float)
+
+
 def fit_ellipse(
     xy: np.ndarray,
     *,
@@ -175,12 +197,18 @@ def fit_ellipse(
     min_scale: float = 0.15,
     iters: int = 4,
     max_points: int = 3000,
+    consensus_tol: float | None = None,
+    consensus_trials: int = 600,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Ellipse fitted to the outer envelope of boundary points.
 
     The points near the convex hull (within ``envelope_tol``) start a direct least-squares fit
     (Fitzgibbon); then points more than ``inner_k`` robust scales of the radial residual inside the
     ellipse (occlusion dents) or ``outer_k`` outside (spurious) are dropped and the fit repeated.
+    With ``consensus_tol`` the start is instead the largest set of points, envelope or not, that one
+    ellipse passes within ``consensus_tol`` of (six-point samples, a seeded RANSAC), so that a
+    protrusion of the outline (a mask that runs into the head's own petals) does not pull the fit
+    outwards; the points then re-enter by their residual alone.
 
     Parameters
     ----------
@@ -196,6 +224,11 @@ def fit_ellipse(
     iters : int, keyword-only
     max_points : int, keyword-only
         Deterministic subsampling for speed.
+    consensus_tol : float or None, keyword-only
+        Distance from an ellipse that counts as on it for the consensus start (mm; about two
+        pixels); None = start from the whole envelope.
+    consensus_trials : int, keyword-only
+        Six-point samples of the consensus start.
 
     Returns
     -------
@@ -218,6 +251,15 @@ def fit_ellipse(
     if env.sum() < 8:
         env = np.ones(len(sub))
     w = env.copy()
+    if consensus_tol:
+        # a protrusion spans the hull and hides the outline's true arc inside it: every point is a
+        # candidate (occlusion dents come in already left out, by depth, through ``visible``)
+        env = np.ones(len(sub))
+        support = _consensus_support(sub, env, consensus_tol, consensus_trials)
+        w = support if support is not None and support.sum() >= 8 else env
+    # with a consensus start, a point outside the ellipse is held to the dents' threshold: the
+    # protrusions it was started against must not re-enter
+    out_k = inner_k if consensus_tol else outer_k
     x = None
     for _ in range(max(1, iters)):
         x_new = _direct_ellipse(sub, w)
@@ -226,8 +268,8 @@ def fit_ellipse(
         x = x_new
         r = _ellipse_resid(x, sub)
         s = max(robust_scale(r[w > 0]), min_scale)
-        w_new = ((r > -inner_k * s) & (r < outer_k * s)).astype(float)
-        if envelope_tol:
+        w_new = ((r > -inner_k * s) & (r < out_k * s)).astype(float)
+        if envelope_tol and not consensus_tol:
             w_new *= env  # only outline points on the outer envelope: dents never re-enter
         if np.count_nonzero(w_new) < 8 or np.array_equal(w_new, w):
             break
@@ -241,7 +283,7 @@ def fit_ellipse(
     params = np.array([cx, cy, a, b, phi])
     r_all = _ellipse_resid(params, xy)
     s = max(robust_scale(r_all[r_all > -inner_k * max(robust_scale(r_all), min_scale)]), min_scale)
-    w_all = ((r_all > -inner_k * s) & (r_all < outer_k * s)).astype(float)
+    w_all = ((r_all > -inner_k * s) & (r_all < out_k * s)).astype(float)
     return params, w_all
 
 
@@ -254,6 +296,7 @@ def measure_diameter(
     envelope_tol_mm: float | None = None,
     visible: np.ndarray | None = None,
     ellipse_min_visible: float = 0.0,
+    consensus_tol_mm: float | None = None,
 ) -> DiameterResult:
     """Diameter of a disc from its 3-D boundary points.
 
@@ -282,6 +325,10 @@ def measure_diameter(
         below this, the circle fitted to the visible arc gives ``diameter_mm`` (a short arc fixes
         an ellipse's major axis poorly, a circle's diameter better); ``circle_fallback`` is then
         True. 0 = never.
+    consensus_tol_mm : float or None, keyword-only
+        The ellipse fit's consensus start (:func:`fit_ellipse`'s ``consensus_tol``); the hull guard
+        then takes the hull of the points within that distance of the fitted ellipse, not of every
+        point, since a protrusion widens the whole outline's hull. None = off.
 
     Returns
     -------
@@ -311,7 +358,8 @@ def measure_diameter(
     xy = xy_all[vis]
     vis_share = float(vis.mean())
     hull = hull_diameter(xy_all)
-    (cx, cy, a, b, phi), w = fit_ellipse(xy, inner_k=inner_k, envelope_tol=envelope_tol_mm)
+    (cx, cy, a, b, phi), w = fit_ellipse(xy, inner_k=inner_k, envelope_tol=envelope_tol_mm,
+                                         consensus_tol=consensus_tol_mm)
     ccx, ccy, rc = fit_circle(xy, w if w.sum() >= 3 else None)
     on_vis = w > 0
     on = np.zeros(len(p), dtype=bool)
@@ -330,12 +378,17 @@ def measure_diameter(
     guarded = False
     # a visible arc shorter than half the outline spans a chord, not the diameter: the guard's upper
     # bound widens by the chord's ratio to the diameter of a circle through that arc
-    upper = 1.2 * hull / float(np.sin(np.pi * min(max(arc, 0.05), 0.5)))
-    if envelope_tol_mm and not (hull - 2 * envelope_tol_mm <= major <= upper):
+    guard_hull = hull
+    if consensus_tol_mm:
+        near = np.abs(_ellipse_resid(np.array([cx, cy, a, b, phi]), xy)) < consensus_tol_mm
+        if int(near.sum()) >= 3:
+            guard_hull = hull_diameter(xy[near])
+    upper = 1.2 * guard_hull / float(np.sin(np.pi * min(max(arc, 0.05), 0.5)))
+    if envelope_tol_mm and not (guard_hull - 2 * envelope_tol_mm <= major <= upper):
         # an ellipse well inside the outline's hull (drawn in by dents) or far beyond it (an unstable
         # fit to a short arc) is not trusted: the hull, less the half pixel its extreme boundary
         # points gain on each side, takes its place
-        major = hull - envelope_tol_mm
+        major = guard_hull - envelope_tol_mm
         guarded = True
     choice = {"ellipse": major, "hull": hull, "circle": 2 * rc}
     if method not in choice:

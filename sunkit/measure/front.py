@@ -104,6 +104,7 @@ def measure_front(run: ViewWindow) -> dict:
         bnd, normal=normal, method=cfg.diameter_method, inner_k=cfg.ellipse_inner_k,
         envelope_tol_mm=cfg.envelope_tol_px * px_mm, visible=visible,
         ellipse_min_visible=cfg.ellipse_min_visible,
+        consensus_tol_mm=cfg.ellipse_consensus_px * px_mm if cfg.ellipse_consensus_px > 0 and split_share > 0 else None,
     )
     arc = res.visible_arc if visible is not None else 1.0
     if arc < cfg.min_visible_outline:
