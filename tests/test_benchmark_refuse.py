@@ -60,11 +60,11 @@ def test_pooled_scores_of_one_run_twice_are_its_own_score(tmp_path):
 
 
 def test_oracle_axis_measures_a_models_polygons_with_the_label_runs_axis(tmp_path):
-    import json
     import shutil
 
-    import sunkit.measure.side as side
     from oracle_axis import label_axes, main
+
+    import sunkit.measure.side as side
 
     data = generate_dataset(tmp_path / "d", n_plants=2, seed=5, image_scale=0.5, progress=False).parent
     run_measure(data / "samples.csv", tmp_path / "lab", masks="labels", progress=False)
