@@ -83,3 +83,16 @@ def test_oracle_axis_measures_a_models_polygons_with_the_label_runs_axis(tmp_pat
     # model defaults find in the same masks, and the two runs differ: the oracle took effect
     assert (e["oracle_axis_pct"].abs() <= e["own_pct"].abs() + 1.0).all()
     assert not np.allclose(e["oracle_axis_pct"], e["own_pct"])
+
+
+def test_no_thickness_reasons_counts_the_first_reason_of_each_side_view_without_one():
+    from pool_field import no_thickness_reasons
+
+    views = pd.DataFrame({
+        "view": ["side", "side", "side", "side", "front", "side"],
+        "thickness_mm": [np.nan, np.nan, np.nan, 30.0, np.nan, np.nan],
+        "flags": ["axis_from_band;thickness_withheld_few_band_points", "too_few_points",
+                  "thickness_withheld_boundary_hidden;too_few_points", "axis_from_band", "", None],
+    })
+    assert no_thickness_reasons(views) == {"thickness_withheld_few_band_points": 1, "too_few_points": 1,
+                                           "thickness_withheld_boundary_hidden": 1, "other": 1}
