@@ -208,7 +208,8 @@ def fit_ellipse(
     With ``consensus_tol`` the start is instead the largest set of points, envelope or not, that one
     ellipse passes within ``consensus_tol`` of (six-point samples, a seeded RANSAC), so that a
     protrusion of the outline (a mask that runs into the head's own petals) does not pull the fit
-    outwards; the points then re-enter by their residual alone.
+    outwards; the points then re-enter by their residual alone, those outside the ellipse held to
+    ``inner_k`` like the dents.
 
     Parameters
     ----------
@@ -225,8 +226,8 @@ def fit_ellipse(
     max_points : int, keyword-only
         Deterministic subsampling for speed.
     consensus_tol : float or None, keyword-only
-        Distance from an ellipse that counts as on it for the consensus start (mm; about two
-        pixels); None = start from the whole envelope.
+        Distance from an ellipse that counts as on it for the consensus start (mm; a pixel or
+        two); None = start from the whole envelope.
     consensus_trials : int, keyword-only
         Six-point samples of the consensus start.
 

@@ -100,11 +100,13 @@ def measure_front(run: ViewWindow) -> dict:
     z_mm = float(np.median(pts[:, 2]))
     px_mm = z_mm / run.intr.fx  # one pixel at the disc's distance
     finite = np.all(np.isfinite(bnd), axis=1)
+    # the consensus start only where the depth split cut the mask (MeasureConfig.ellipse_consensus_px)
+    consensus = cfg.ellipse_consensus_px * px_mm if cfg.ellipse_consensus_px > 0 and split_share > 0 else None
     res = measure_diameter(
         bnd, normal=normal, method=cfg.diameter_method, inner_k=cfg.ellipse_inner_k,
         envelope_tol_mm=cfg.envelope_tol_px * px_mm, visible=visible,
         ellipse_min_visible=cfg.ellipse_min_visible,
-        consensus_tol_mm=cfg.ellipse_consensus_px * px_mm if cfg.ellipse_consensus_px > 0 and split_share > 0 else None,
+        consensus_tol_mm=consensus,
     )
     arc = res.visible_arc if visible is not None else 1.0
     if arc < cfg.min_visible_outline:
