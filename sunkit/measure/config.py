@@ -347,8 +347,8 @@ class MeasureConfig:
             ``disc_axis_sparse``, off ``stray_drop_no_depth`` and lower ``min_band_points_axis`` to
             100, with the class defaults' uncertainty constants; a model's masks keep those class
             defaults (its side-view disc mask is too loose for a normal from scattered depth, its
-            specks on the sky are errors, and a band axis from few of its points reads worse) but place
-            their outlines less exactly than a label: their boundary constants
+            specks on the sky are errors, and a band axis from few of its points reads worse) but
+            place their outlines less exactly than a label: their boundary constants
             ``u_edge_disc_px`` 1.0 and ``u_edge_band_px`` 4.0 px were chosen on model-mask tuning
             runs (``benchmarks/measurement.md``, "A model's masks").
         **changes
