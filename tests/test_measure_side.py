@@ -122,3 +122,25 @@ def test_label_masks_find_an_edge_on_band_axis_from_fewer_points():
     assert labels.status == "ok" and "thickness_withheld_few_band_points" not in labels.flags
     assert labels.thickness_mm == pytest.approx(30.0, rel=0.1)
     assert labels.diameter_mm == pytest.approx(model.diameter_mm)
+
+
+def test_band_outline_under_a_leaf_is_left_out_when_asked():
+    cap, masks = side_head()
+    depth = cap.depth.copy()
+    cols = np.nonzero(masks[1].any(0))[0]
+    leaf = np.zeros_like(masks[1])
+    leaf[:, cols.min(): cols.min() + (cols.max() - cols.min()) // 3] = True  # the band's left third
+    depth[leaf] = 700  # a leaf 200 mm nearer than the head
+    m = masks.copy()
+    m[:, leaf] = False
+    cap = type(cap)(cap.color, depth, cap.intrinsics, plant_id="t")
+    on = measure_view(cap, m, view="side", config=MeasureConfig(exclude_hidden_band_outline=True))
+    assert on.status == "ok" and "band_outline_hidden_dropped" in on.flags
+    assert on.thickness_mm == pytest.approx(30.0, rel=0.05)
+    off = measure_view(cap, m, view="side")
+    assert "band_outline_hidden_dropped" not in off.flags
+    clean = measure_view(*side_head(), view="side", config=MeasureConfig(exclude_hidden_band_outline=True))
+    assert "band_outline_hidden_dropped" not in clean.flags
+    assert clean.thickness_mm == measure_view(*side_head(), view="side").thickness_mm
+    with pytest.raises(ValidationError, match="exclude_hidden_band_outline"):
+        MeasureConfig(exclude_hidden_band_outline=1)

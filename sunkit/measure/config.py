@@ -173,6 +173,12 @@ class MeasureConfig:
         holds points outside it to the dents' threshold, so that those protrusions do not widen
         the fit; the hull guard then takes the hull of the points on the fit. 0 (the default) =
         off; other views are never affected.
+    exclude_hidden_band_outline : bool
+        Side views: the band outline points that a nearer surface borders (a leaf or a neighbour's
+        petals over the rim; the test of ``exclude_hidden_outline``, the head's own disc surface
+        not counted) are left out of the band's boundary planes (flag
+        ``band_outline_hidden_dropped``), so that the occluder's edge is not taken for the band's.
+        Off by default.
     depth_split_margin_mm : float
         Mask pixels whose depth lies more than this off the disc surface along the line of sight
         are a touching neighbour's head (or another surface merged into the mask) and are removed
@@ -256,6 +262,7 @@ class MeasureConfig:
     min_visible_outline: float = 0.35
     ellipse_min_visible: float = 0.0
     ellipse_consensus_px: float = 0.0
+    exclude_hidden_band_outline: bool = False
     depth_split_margin_mm: float = 30.0
     depth_split_jump_mm: float = 15.0
     depth_split_min_share: float = 0.03
@@ -306,6 +313,9 @@ class MeasureConfig:
             )
         if not self.depth_split_jump_mm > 0:
             raise ValidationError(f"MeasureConfig.depth_split_jump_mm: expected > 0, got {self.depth_split_jump_mm}")
+        if not isinstance(self.exclude_hidden_band_outline, bool):
+            raise ValidationError("MeasureConfig.exclude_hidden_band_outline: expected true or false, "
+                                  f"got {self.exclude_hidden_band_outline!r}")
         if not isinstance(self.exclude_hidden_outline, bool):
             raise ValidationError(
                 f"MeasureConfig.exclude_hidden_outline: expected true or false, got {self.exclude_hidden_outline!r}"

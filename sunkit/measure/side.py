@@ -28,6 +28,7 @@ from sunkit.cloud.project import back_project, pixel_rays, valid_depth
 from sunkit.errors import MeasurementError
 from sunkit.measure.config import MeasureConfig
 from sunkit.measure.diameter import hull_diameter, plane_coordinates
+from sunkit.measure.outline import outline_occlusion_points
 from sunkit.measure.results import ThicknessResult
 from sunkit.measure.side_geometry import band_outline_rays, side_geometry
 from sunkit.measure.thickness import (
@@ -79,8 +80,11 @@ def measure_side(run: ViewWindow) -> dict:
     else:
         band, rays, source, withhold = _search_band(run, pts, cen, tol)
         axis = band.axis
+    drop = None
+    if cfg.exclude_hidden_band_outline and band is not None and rays is not None:
+        drop = _hidden_band_rays(run, band, rays, pts, tol)
     if cfg.boundary == "contour" and band is not None:
-        bnd = _band_outline(band, rays, pts, tol)
+        bnd = _band_outline(band, rays, pts, tol, drop)
     else:
         bnd = run.outer_ring_points(inl)
     res = None
@@ -94,7 +98,7 @@ def measure_side(run: ViewWindow) -> dict:
     diameter = _side_diameter(run, pts, bnd, band, axis)
     if (source == "disc" and band is not None and rays is not None and cfg.thickness_method != "extent"
             and np.isfinite(diameter) and diameter > 0):
-        refit = _refit_flat_band(run, band, bnd, rays, pts, tol, diameter)
+        refit = _refit_flat_band(run, band, bnd, rays, pts, tol, diameter, drop)
         if refit is not None:
             band, bnd = refit
             res = _band_thickness(run, band, bnd, pts, tol)
@@ -241,7 +245,7 @@ def _band_thickness(run: ViewWindow, band: Cylinder, bnd: np.ndarray, pts: np.nd
 
 
 def _refit_flat_band(run: ViewWindow, band: Cylinder, bnd: np.ndarray, rays: np.ndarray, pts: np.ndarray,
-                     tol: float, diameter: float) -> tuple[Cylinder, np.ndarray] | None:
+                     tol: float, diameter: float, drop: np.ndarray | None = None) -> tuple[Cylinder, np.ndarray] | None:
     """A band with the silhouette radius, and its outline, when it replaces a band fitted too flat.
 
     A short or noisy band can fit far too flat (too large a radius), which skews where the outline
@@ -254,7 +258,7 @@ def _refit_flat_band(run: ViewWindow, band: Cylinder, bnd: np.ndarray, rays: np.
     if not 2.0 * band.radius_mm / diameter > cfg.band_radius_refit_ratio:
         return None
     alt = fit_cylinder(pts, axis=band.axis, radius_mm=0.5 * diameter)
-    alt_bnd = _band_outline(alt, rays, pts, tol)
+    alt_bnd = _band_outline(alt, rays, pts, tol, drop)
     if _outline_score(alt, rays, pts, cfg, tol, alt_bnd) > _outline_score(band, rays, pts, cfg, tol, bnd):
         run.flag("band_radius_from_silhouette")
         return alt, alt_bnd
@@ -334,11 +338,31 @@ def _side_axis_candidates(pts: np.ndarray) -> list[np.ndarray]:
     return [np.cos(p) * w + np.sin(p) * v for p in np.radians([0.0, 20.0, -20.0])]
 
 
-def _band_outline(band, rays: np.ndarray, pts: np.ndarray, tol: float) -> np.ndarray:
+def _band_outline(band, rays: np.ndarray, pts: np.ndarray, tol: float, drop: np.ndarray | None = None) -> np.ndarray:
     """The band outline on the band surface: rays that hit it, within eight pixels (plus half their extent) of
-    the band's measured points along the axis (silhouette rays and far hits carry no position)."""
+    the band's measured points along the axis (silhouette rays and far hits carry no position); without
+    the rays flagged in ``drop`` (:func:`_hidden_band_rays`) while six or more are left."""
     bnd, keep = band_outline_rays(band, rays, pts, tol)
+    if drop is not None and np.count_nonzero(keep & ~drop) >= 6:
+        keep = keep & ~drop
     return bnd[keep]
+
+
+def _hidden_band_rays(run: ViewWindow, band: Cylinder, rays: np.ndarray, pts: np.ndarray, tol: float) -> np.ndarray:
+    """(K,) bool over the band outline's rays: those where a nearer surface (a leaf, a neighbour's
+    petals) borders the band, so that the outline there is the occluder's edge, not the band's
+    (``MeasureConfig.exclude_hidden_band_outline``; flag ``band_outline_hidden_dropped`` when any).
+    The head's own disc surface is not an occluder."""
+    uv = run.boundary(run.masks[EDGE], EDGE)
+    on_band, keep = band_outline_rays(band, rays, pts, tol)
+    hidden = np.zeros(len(uv), dtype=bool)
+    if keep.any():
+        hid, _ = outline_occlusion_points(run.depth, run.masks[EDGE], uv[keep], on_band[keep, 2],
+                                          margin_mm=run.cfg.occluder_margin_mm, skip=run.masks[SURFACE])
+        hidden[np.flatnonzero(keep)] = hid
+    if hidden.any():
+        run.flag("band_outline_hidden_dropped")
+    return hidden
 
 
 def _outline_score(band, rays, pts, cfg: MeasureConfig, tol: float, bnd: np.ndarray | None = None) -> int:
