@@ -208,3 +208,12 @@ def test_a_band_alone_over_a_disc_is_the_discs_head_when_asked():
     res, depth = _scene([(100, 90, 150, 150, 900.0, 0.9)], [(168, 90, 218, 150, 900.0, 0.8)])
     with pytest.raises(MeasurementError, match="cannot be told apart"):
         choose_head(res, depth, FX, FY, CX, CY, TargetRule(disc_over_band=True))
+
+
+def test_the_band_taken_as_the_discs_own_is_its_edge():
+    res, depth = _scene([(130, 90, 190, 150, 900.0, 0.9)], [(135, 115, 185, 125, 1100.0, 0.6)])
+    choice = choose_head(res, depth, FX, FY, CX, CY, TargetRule(disc_over_band=True))
+    band = int(np.flatnonzero(res.classes == 1)[0])
+    assert band in choice.members  # the band alone joined the disc's head
+    masks, info = select_target_instances(res, choice, depth)
+    assert info["edge"] == band and info["edge_rejected"] == 0 and masks[1].any()

@@ -90,7 +90,9 @@ class TargetRule:
         alone, the other by a disc-surface detection, and their boxes lie one over the other (the
         centre of one inside the other's box), the head with the disc is taken (flagged ambiguous)
         instead of failing: a band's box is thin, and its median depth reads what lies behind or in
-        front of it, so the band is the disc's own head at a wrong depth. Off by default.
+        front of it, so the band is the disc's own head at a wrong depth. Its detections join the
+        target's (:attr:`HeadChoice.members`), so that its band is not rejected as another head's
+        (:func:`select_target_instances`). Off by default.
     """
 
     conf: float = 0.25
@@ -320,13 +322,16 @@ def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx
     margin = plausible[1][0] - best_cost if len(plausible) > 1 else float("inf")
     pick = _disc_over_band(first, groups, best, plausible[1][1]) if (
         rule.disc_over_band and margin < rule.indistinct_deg) else None
+    band_head: list[int] = []
     if pick is not None:
+        # the band alone is the disc's own head: its detections join the target's
+        band_head = next(m for i, _, m in groups if i == (plausible[1][1] if pick == best else best))
         best = pick
     elif margin < rule.indistinct_deg:
         raise MeasurementError(
             f"target head cannot be told apart: {len(plausible)} heads of plausible size, the two most "
             f"central within {margin:.1f} deg of each other (indistinct below {rule.indistinct_deg} deg)")
-    own = next(m for i, _, m in groups if i == best)
+    own = next(m for i, _, m in groups if i == best) + band_head
     return HeadChoice(best, len(heads), len(plausible), margin < rule.ambiguous_deg, float(margin),
                       first.boxes[best].astype(np.float64), costs[best]["depth_mm"], costs, (fx, fy, cx, cy),
                       tuple(own))
@@ -457,7 +462,9 @@ def select_target_instances(result: SegResult, head: HeadChoice, depth_mm: np.nd
     disc_box = result.boxes[info["surface"]] if info["surface"] is not None else head.box
     w, h = disc_box[2] - disc_box[0], disc_box[3] - disc_box[1]
     near = disc_box + np.array([-w, -h, w, h]) * grow
-    heads = {i: c["centre_mm"] for i, c in head.costs.items() if np.all(np.isfinite(c["centre_mm"]))}
+    # candidate heads other than the target's; a head merged into the target (its members) is its own
+    heads = {i: c["centre_mm"] for i, c in head.costs.items()
+             if np.all(np.isfinite(c["centre_mm"])) and (i == head.index or i not in head.members)}
     for i in np.flatnonzero(result.classes == EDGE):  # sorted by score: the first that belongs wins
         if _overlap(result.boxes[i], near) <= 0:
             continue
