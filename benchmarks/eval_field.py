@@ -81,8 +81,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--samples", type=Path, default=None, help="manifest to measure (default: DATA/samples.csv)")
     p.add_argument("--centre-look", action=argparse.BooleanOptionalAction, default=None,
                    help="PredictConfig.centre_look (model masks; default: the predictor's)")
-    p.add_argument("--disc-over-band", action=argparse.BooleanOptionalAction, default=None,
-                   help="PredictConfig.disc_over_band (model masks; default: the predictor's)")
     p.add_argument("--rechoose-ambiguous", action=argparse.BooleanOptionalAction, default=None,
                    help="PredictConfig.rechoose_ambiguous (model masks; default: the predictor's)")
     p.add_argument("--edge-crop-scales", nargs="+", default=None, metavar="S",
@@ -109,8 +107,7 @@ def main(argv: list[str] | None = None) -> int:
                     cmd += ["--target", target] + (["--edge-weights", ns.edge_weights] if ns.edge_weights else [])
                     cmd += ["--weights", ns.weights] if ns.weights else []
                     for flag, on in (("centre-look", ns.centre_look), ("join-same-head", ns.join_same_head),
-                                     ("rechoose-ambiguous", ns.rechoose_ambiguous),
-                                     ("disc-over-band", ns.disc_over_band)):
+                                     ("rechoose-ambiguous", ns.rechoose_ambiguous)):
                         cmd += [] if on is None else [f"--{flag}" if on else f"--no-{flag}"]
                     cmd += [] if ns.centre_look_deg is None else ["--centre-look-deg", str(ns.centre_look_deg)]
                     for scale in ns.edge_crop_scales or []:

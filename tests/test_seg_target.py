@@ -190,30 +190,3 @@ def test_the_runner_up_is_the_head_the_choice_ranked_second():
     # one head only: no runner-up
     one, depth = _scene([(130, 90, 190, 150, 900.0, 0.9)])
     assert choose_runner_up(one, depth, FX, FY, CX, CY)[0].index is None
-
-
-def test_a_band_alone_over_a_disc_is_the_discs_head_when_asked():
-    # a side view: the disc at 900 mm, and the band's box over it reading 1,100 mm (what lies behind
-    # a thin band): 200 mm apart, too far to be joined, and within 1 deg of cost of each other
-    res, depth = _scene([(130, 90, 190, 150, 900.0, 0.9)], [(135, 115, 185, 125, 1100.0, 0.6)])
-    with pytest.raises(MeasurementError, match="cannot be told apart"):
-        choose_head(res, depth, FX, FY, CX, CY)
-    choice = choose_head(res, depth, FX, FY, CX, CY, TargetRule(disc_over_band=True))
-    assert res.classes[choice.index] == 0 and choice.ambiguous
-    assert choice.depth_mm == pytest.approx(900.0)
-    # two discs that tie, or a band beside the disc rather than over it, still fail
-    res, depth = _scene([(100, 90, 150, 150, 900.0, 0.9), (170, 90, 220, 150, 900.0, 0.8)])
-    with pytest.raises(MeasurementError, match="cannot be told apart"):
-        choose_head(res, depth, FX, FY, CX, CY, TargetRule(disc_over_band=True))
-    res, depth = _scene([(100, 90, 150, 150, 900.0, 0.9)], [(168, 90, 218, 150, 900.0, 0.8)])
-    with pytest.raises(MeasurementError, match="cannot be told apart"):
-        choose_head(res, depth, FX, FY, CX, CY, TargetRule(disc_over_band=True))
-
-
-def test_the_band_taken_as_the_discs_own_is_its_edge():
-    res, depth = _scene([(130, 90, 190, 150, 900.0, 0.9)], [(135, 115, 185, 125, 1100.0, 0.6)])
-    choice = choose_head(res, depth, FX, FY, CX, CY, TargetRule(disc_over_band=True))
-    band = int(np.flatnonzero(res.classes == 1)[0])
-    assert band in choice.members  # the band alone joined the disc's head
-    masks, info = select_target_instances(res, choice, depth)
-    assert info["edge"] == band and info["edge_rejected"] == 0 and masks[1].any()

@@ -40,8 +40,7 @@ def model_masks(predictor: Any, capture: Capture, view: str, *, runner_up: bool 
         select_target_instances,
     )
 
-    rule = TargetRule(conf=cfg.conf, centre_look_deg=cfg.centre_look_deg,
-                      disc_over_band=getattr(cfg, "disc_over_band", False))
+    rule = TargetRule(conf=cfg.conf, centre_look_deg=cfg.centre_look_deg)
     look = partial(predictor.centre_look_pass, capture.color) if cfg.centre_look and hasattr(
         predictor, "centre_look_pass") else None
     depth_mm = capture.depth_mm()

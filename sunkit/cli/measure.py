@@ -15,7 +15,6 @@ from sunkit.cli.seg_options import (
     CentreLookDeg,
     Conf,
     Device,
-    DiscOverBand,
     EdgeCropFlip,
     EdgeCropFusion,
     EdgeCropScales,
@@ -58,7 +57,6 @@ def measure(
     centre_look: CentreLook = None,
     centre_look_deg: CentreLookDeg = None,
     join_same_head: JoinSameHead = None,
-    disc_over_band: DiscOverBand = None,
     rechoose_ambiguous: RechooseAmbiguous = None,
     device: Device = "cpu",
     workers: Annotated[int, typer.Option("--workers", min=1, help="Parallel worker processes (Dask). Default: 1, "
@@ -82,7 +80,6 @@ def measure(
     seg = {"conf": conf, "zoom": zoom, "flip_tta": flip_tta, "mask_threshold": mask_threshold,
            "refiner": refiner, "edge_weights": edge_weights, "backend": backend, "target": target,
            "centre_look": centre_look, "centre_look_deg": centre_look_deg, "join_same_head": join_same_head,
-           "disc_over_band": disc_over_band,
            "rechoose_ambiguous": rechoose_ambiguous, "edge_crop_scales": edge_crop_scales,
            "edge_crop_fusion": edge_crop_fusion, "edge_crop_flip": edge_crop_flip}
     given = [f"--{k.replace('_', '-')}" for k, v in seg.items() if v is not None]

@@ -14,7 +14,7 @@ from sunkit.seg.predict_config import BACKENDS, EDGE_CROP_FUSIONS, TARGETS, Pred
 
 __all__ = [
     "Backend", "CentreLook", "CentreLookDeg", "Conf", "Device", "EdgeCropFlip", "EdgeCropFusion", "EdgeCropScales",
-    "EdgeWeights", "FlipTta", "JoinSameHead", "DiscOverBand",
+    "EdgeWeights", "FlipTta", "JoinSameHead",
     "MaskThreshold", "RechooseAmbiguous", "Refiner", "Target", "Zoom", "predict_config",
 ]
 
@@ -65,10 +65,6 @@ CentreLookDeg = Annotated[float | None, typer.Option(
 JoinSameHead = Annotated[bool | None, typer.Option(
     "--join-same-head/--no-join-same-head", help="With --target central, zoom on the target's own detections "
     f"(its disc and band) only. Default: {'on' if _D.join_same_head else 'off'}.")]
-DiscOverBand = Annotated[bool | None, typer.Option(
-    "--disc-over-band/--no-disc-over-band", help="With --target central, take the head seen by its disc when "
-    "it and a head seen by its band alone, one box over the other, cannot be told apart (instead of failing). "
-    f"Default: {'on' if _D.disc_over_band else 'off'}.")]
 RechooseAmbiguous = Annotated[bool | None, typer.Option(
     "--rechoose-ambiguous/--no-rechoose-ambiguous", help="With --target central, measure a front view whose "
     "target was a close call again on the runner-up head when its diameter disagrees with the side view's, and "
@@ -83,7 +79,7 @@ def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_
                    edge_weights: str | None = None, backend: str | None = None,
                    target: str | None = None, centre_look: bool | None = None,
                    centre_look_deg: float | None = None, join_same_head: bool | None = None,
-                   disc_over_band: bool | None = None, rechoose_ambiguous: bool | None = None,
+                   rechoose_ambiguous: bool | None = None,
                    edge_crop_scales: list[float] | None = None, edge_crop_fusion: str | None = None,
                    edge_crop_flip: bool | None = None) -> PredictConfig:
     """The :class:`PredictConfig` of the options given (None: the default); ``'none'`` switches the
@@ -98,7 +94,7 @@ def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_
                "mask_threshold": tuple(mask_threshold) if mask_threshold else None, "refiner": refiner,
                "edge_weights": edge_weights, "backend": backend, "target": target, "centre_look": centre_look,
                "centre_look_deg": centre_look_deg, "join_same_head": join_same_head,
-               "disc_over_band": disc_over_band, "rechoose_ambiguous": rechoose_ambiguous,
+               "rechoose_ambiguous": rechoose_ambiguous,
                "edge_crop_scales": tuple(edge_crop_scales) if edge_crop_scales else None,
                "edge_crop_fusion": edge_crop_fusion, "edge_crop_flip": edge_crop_flip}
     config = PredictConfig(**{k: v for k, v in options.items() if v is not None})

@@ -137,10 +137,6 @@ class PredictConfig:
         (``sunkit.seg.target.HeadChoice.zoom_box``) rather than its box joined with the best
         detection of each other class that meets it (``SegResult.head_box``, which can be a
         neighbour's).
-    disc_over_band : bool
-        With the ``central`` target, two heads that cannot be told apart, one seen by its band
-        alone, the other by its disc, one box over the other, are taken as the disc's head
-        (``sunkit.seg.target.TargetRule.disc_over_band``) instead of failing the capture.
     rechoose_ambiguous : bool
         Where sunkit measures a plant's views (:func:`sunkit.batch.run_measure`): a front view whose
         target was a close call (``target_ambiguous``) and whose diameter disagrees with the side
@@ -177,7 +173,6 @@ class PredictConfig:
     centre_look: bool = True
     centre_look_deg: float = 0.0
     join_same_head: bool = True
-    disc_over_band: bool = False
     rechoose_ambiguous: bool = True
 
     def __post_init__(self) -> None:
@@ -217,7 +212,6 @@ class PredictConfig:
             raise ValidationError(f"centre_look_deg: expected a value in [0, 90], got {self.centre_look_deg!r}")
         put("centre_look_deg", float(self.centre_look_deg))
         put("join_same_head", bool(self.join_same_head))
-        put("disc_over_band", bool(self.disc_over_band))
         put("rechoose_ambiguous", bool(self.rechoose_ambiguous))
         thr = np.asarray(self.mask_threshold, dtype=np.float64)
         if thr.ndim == 0 or thr.shape == (1,):  # one threshold for every class

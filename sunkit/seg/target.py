@@ -85,14 +85,6 @@ class TargetRule:
         With a second look at the image's middle (:func:`choose_target`), it is taken only when the
         whole image gives no target within this angle of the optical axis (no plausible head there,
         or a choice that fails); 0 = always.
-    disc_over_band : bool
-        When the two most central heads cannot be told apart, one of them is seen by its band
-        alone, the other by a disc-surface detection, and their boxes lie one over the other (the
-        centre of one inside the other's box), the head with the disc is taken (flagged ambiguous)
-        instead of failing: a band's box is thin, and its median depth reads what lies behind or in
-        front of it, so the band is the disc's own head at a wrong depth. Its detections join the
-        target's (:attr:`HeadChoice.members`), so that its band is not rejected as another head's
-        (:func:`select_target_instances`). Off by default.
     """
 
     conf: float = 0.25
@@ -104,7 +96,6 @@ class TargetRule:
     same_head_mm: float = 80.0
     max_off_axis_deg: float = 20.0
     centre_look_deg: float = 0.0
-    disc_over_band: bool = False
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.conf <= 1.0:
@@ -320,34 +311,14 @@ def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx
         return HeadChoice(None, len(heads), 0, False, float("inf"), costs=costs, intrinsics=(fx, fy, cx, cy))
     best_cost, best = plausible[0]
     margin = plausible[1][0] - best_cost if len(plausible) > 1 else float("inf")
-    pick = _disc_over_band(first, groups, best, plausible[1][1]) if (
-        rule.disc_over_band and margin < rule.indistinct_deg) else None
-    band_head: list[int] = []
-    if pick is not None:
-        # the band alone is the disc's own head: its detections join the target's
-        band_head = next(m for i, _, m in groups if i == (plausible[1][1] if pick == best else best))
-        best = pick
-    elif margin < rule.indistinct_deg:
+    if margin < rule.indistinct_deg:
         raise MeasurementError(
             f"target head cannot be told apart: {len(plausible)} heads of plausible size, the two most "
             f"central within {margin:.1f} deg of each other (indistinct below {rule.indistinct_deg} deg)")
-    own = next(m for i, _, m in groups if i == best) + band_head
+    own = next(m for i, _, m in groups if i == best)
     return HeadChoice(best, len(heads), len(plausible), margin < rule.ambiguous_deg, float(margin),
                       first.boxes[best].astype(np.float64), costs[best]["depth_mm"], costs, (fx, fy, cx, cy),
                       tuple(own))
-
-
-def _disc_over_band(first: SegResult, groups: list[tuple[int, float, list[int]]], a: int, b: int) -> int | None:
-    """Of two heads (their first detections' indices ``a``, ``b``), the one with a disc-surface
-    detection when the other is a band alone and their boxes lie one over the other; else None
-    (``TargetRule.disc_over_band``)."""
-    members = {i: m for i, _, m in groups}
-    has_disc = {i: bool(np.any(first.classes[members[i]] == SURFACE)) for i in (a, b)}
-    if has_disc[a] == has_disc[b]:
-        return None
-    if not (_centre_inside(first.boxes[a], first.boxes[b]) or _centre_inside(first.boxes[b], first.boxes[a])):
-        return None
-    return a if has_disc[a] else b
 
 
 def choose_target(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx: float, cy: float,
@@ -462,9 +433,7 @@ def select_target_instances(result: SegResult, head: HeadChoice, depth_mm: np.nd
     disc_box = result.boxes[info["surface"]] if info["surface"] is not None else head.box
     w, h = disc_box[2] - disc_box[0], disc_box[3] - disc_box[1]
     near = disc_box + np.array([-w, -h, w, h]) * grow
-    # candidate heads other than the target's; a head merged into the target (its members) is its own
-    heads = {i: c["centre_mm"] for i, c in head.costs.items()
-             if np.all(np.isfinite(c["centre_mm"])) and (i == head.index or i not in head.members)}
+    heads = {i: c["centre_mm"] for i, c in head.costs.items() if np.all(np.isfinite(c["centre_mm"]))}
     for i in np.flatnonzero(result.classes == EDGE):  # sorted by score: the first that belongs wins
         if _overlap(result.boxes[i], near) <= 0:
             continue
