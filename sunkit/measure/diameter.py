@@ -166,10 +166,10 @@ def _direct_ellipse(xy: np.ndarray, w: np.ndarray) -> np.ndarray | None:
     return np.array([x0 * sc + c[0], y0 * sc + c[1], semi.max() * sc, semi.min() * sc, phi])
 
 
-def _consensus_support(xy: np.ndarray, w: np.ndarray, tol: float, trials: int, seed: int = 0) -> np.ndarray | None:
-    """(N,) float 0/1: the points within ``tol`` of the ellipse through six of the ``w`` points that
-    has the most such points (a deterministic RANSAC); None when no sample gives an ellipse."""
-    cand = np.flatnonzero(w > 0)
+def _consensus_support(xy: np.ndarray, tol: float, trials: int, seed: int = 0) -> np.ndarray | None:
+    """(N,) float 0/1: the points within ``tol`` of the ellipse through six of the points that has
+    the most such points (a deterministic RANSAC); None when no sample gives an ellipse."""
+    cand = np.arange(len(xy))
     if len(cand) < 6:
         return None
     rng = np.random.default_rng(seed)
@@ -185,7 +185,7 @@ def _consensus_support(xy: np.ndarray, w: np.ndarray, tol: float, trials: int, s
             best, best_n = x, n
     if best is None:
         return None
-    return ((np.abs(_ellipse_resid(best, xy)) < tol) & (w > 0)).astype(float)
+    return (np.abs(_ellipse_resid(best, xy)) < tol).astype(float)
 
 
 def fit_ellipse(
@@ -248,16 +248,17 @@ def fit_ellipse(
         raise MeasurementError(f"ellipse fit needs at least 8 boundary points, got {len(xy)}")
     step = int(np.ceil(len(xy) / max_points))
     sub = xy[::step]
-    env = outer_envelope(sub, tol=envelope_tol).astype(float) if envelope_tol else np.ones(len(sub))
-    if env.sum() < 8:
-        env = np.ones(len(sub))
-    w = env.copy()
     if consensus_tol:
         # a protrusion spans the hull and hides the outline's true arc inside it: every point is a
         # candidate (occlusion dents come in already left out, by depth, through ``visible``)
         env = np.ones(len(sub))
-        support = _consensus_support(sub, env, consensus_tol, consensus_trials)
+        support = _consensus_support(sub, consensus_tol, consensus_trials)
         w = support if support is not None and support.sum() >= 8 else env
+    else:
+        env = outer_envelope(sub, tol=envelope_tol).astype(float) if envelope_tol else np.ones(len(sub))
+        if env.sum() < 8:
+            env = np.ones(len(sub))
+        w = env.copy()
     # with a consensus start, a point outside the ellipse is held to the dents' threshold: the
     # protrusions it was started against must not re-enter
     out_k = inner_k if consensus_tol else outer_k
@@ -270,7 +271,7 @@ def fit_ellipse(
         r = _ellipse_resid(x, sub)
         s = max(robust_scale(r[w > 0]), min_scale)
         w_new = ((r > -inner_k * s) & (r < out_k * s)).astype(float)
-        if envelope_tol and not consensus_tol:
+        if envelope_tol:
             w_new *= env  # only outline points on the outer envelope: dents never re-enter
         if np.count_nonzero(w_new) < 8 or np.array_equal(w_new, w):
             break
