@@ -96,3 +96,37 @@ def test_no_thickness_reasons_counts_the_first_reason_of_each_side_view_without_
     })
     assert no_thickness_reasons(views) == {"thickness_withheld_few_band_points": 1, "too_few_points": 1,
                                            "thickness_withheld_boundary_hidden": 1, "other": 1}
+
+
+def test_band_boundaries_compares_the_two_planes_of_two_mask_sources_on_one_axis(tmp_path, capsys):
+    import json
+    import shutil
+
+    from band_boundaries import main
+
+    import sunkit.measure.side as side
+
+    data = generate_dataset(tmp_path / "d", n_plants=2, seed=5, image_scale=0.5, progress=False).parent
+    run_measure(data / "samples.csv", tmp_path / "lab", masks="labels", progress=False)
+    seg = tmp_path / "seg"  # the label polygons stand in for a model's: every shift is zero
+    seg.mkdir()
+    for pid in ("p0001", "p0002"):
+        shutil.copy(data / "captures" / f"{pid}_side_labels.txt", seg / f"{pid}_side_color.txt")
+    search, thickness = side._search_band, side._band_thickness
+    rc = main([str(data), str(seg), str(tmp_path / "lab"), "--out", str(tmp_path / "b.csv"), "--depth-back",
+               "--image-step"])
+    assert side._search_band is search and side._band_thickness is thickness  # the patches are undone
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    b = pd.read_csv(tmp_path / "b.csv").dropna(subset=["model_mm"])
+    assert len(b) >= 1 and out["with_both"] == len(b)
+    assert np.allclose(b["front_shift_mm"], 0.0) and np.allclose(b["back_shift_mm"], 0.0)
+    assert np.allclose(b["model_pct"], b["labels_pct"])
+    # the depth-only back plane is a separate estimate of the same thickness
+    assert np.allclose(b["model_depth_back_pct"], b["labels_depth_back_pct"], equal_nan=True)
+    assert "thickness_mape_labels_depth_back" in out or out["with_depth_back"] == 0
+    # the image-step statistics are shares and ratios of the label back curve
+    st = b.dropna(subset=["labels_step_within_1px"])
+    assert out["with_image_step"] == len(st) >= 1
+    assert ((st["labels_step_within_1px"] >= 0) & (st["labels_step_within_1px"] <= 1)).all()
+    assert (st["labels_grey_ratio_behind"] > 0).all()
