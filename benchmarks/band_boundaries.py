@@ -25,7 +25,6 @@ image (:func:`back_curve_step`): whether the label masks' back curve lies on a g
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -34,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from oracle_axis import label_axes  # noqa: E402
+from oracle_axis import fixed_axis_search, label_axes, side_views, view_pair_parser  # noqa: E402
 
 
 def depth_back_plane(run, band, upper_mm: float, lower_mm: float, *, search_mm: float = 15.0,
@@ -139,38 +138,23 @@ def back_curve_step(color: np.ndarray, geometry, K: np.ndarray, *, reach_px: flo
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("data", type=Path)
-    ap.add_argument("segment", type=Path)
-    ap.add_argument("label_run", type=Path)
-    ap.add_argument("--limit", type=int, default=None, help="first N side views only")
-    ap.add_argument("--out", type=Path, default=None, help="per-view planes and errors (CSV)")
+    ap = view_pair_parser(__doc__, "per-view planes and errors (CSV)")
     ap.add_argument("--depth-back", action="store_true", help="also the back plane from depth alone")
     ap.add_argument("--image-step", action="store_true", help="also whether the label back curve is a grey edge")
     ns = ap.parse_args(argv)
 
     import sunkit.measure.side as side
-    from sunkit.cloud.cylinder import fit_cylinder
     from sunkit.errors import SunkitError
-    from sunkit.io import read_samples
     from sunkit.io.capture import read_capture
     from sunkit.io.labels import rasterize_labels, read_labels
     from sunkit.measure import MeasureConfig, measure_view
 
     axes = label_axes(ns.label_run)
-    truth = pd.read_csv(ns.data / "truth.csv", dtype={"plant_id": str}).set_index("plant_id")["thickness_mm"]
-    rows = read_samples(ns.data / "samples.csv")
-    rows = rows[rows["view"] == "side"]
-    if ns.limit:
-        rows = rows.head(ns.limit)
+    truth, rows = side_views(ns.data, ns.limit)
     cfg = MeasureConfig.for_masks("model")
     own_search, own_thickness = side._search_band, side._band_thickness
     state: dict = {}
-
-    def oracle_search(run, pts, cen, tol):
-        band, rays, source, withhold = own_search(run, pts, cen, tol)
-        a = state["axis"] if float(state["axis"] @ band.axis) >= 0 else -state["axis"]
-        return fit_cylinder(pts, axis=a, taper=run.cfg.band_model == "cone"), rays, source, withhold
+    oracle_search = fixed_axis_search(own_search, state)
 
     def recording_thickness(run, band, bnd, pts, tol):
         res = own_thickness(run, band, bnd, pts, tol)

@@ -36,36 +36,56 @@ def label_axes(label_run: Path) -> dict[str, np.ndarray]:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def side_views(data: Path, limit: int | None = None) -> tuple[pd.Series, pd.DataFrame]:
+    """The truth's rim thickness (mm) by plant and the side-view rows of ``data/samples.csv`` (the
+    first ``limit`` of them when given)."""
+    from sunkit.io import read_samples
+
+    truth = pd.read_csv(data / "truth.csv", dtype={"plant_id": str}).set_index("plant_id")["thickness_mm"]
+    rows = read_samples(data / "samples.csv")
+    rows = rows[rows["view"] == "side"]
+    return truth, rows.head(limit) if limit else rows
+
+
+def fixed_axis_search(own_search, state: dict):
+    """A stand-in for ``sunkit.measure.side._search_band`` that refits the band found by
+    ``own_search`` around the axis ``state["axis"]`` (unit, camera frame; its sign follows the band's)."""
+    from sunkit.cloud.cylinder import fit_cylinder
+
+    def search(run, pts, cen, tol):
+        band, rays, source, withhold = own_search(run, pts, cen, tol)
+        a = state["axis"] if float(state["axis"] @ band.axis) >= 0 else -state["axis"]
+        return fit_cylinder(pts, axis=a, taper=run.cfg.band_model == "cone"), rays, source, withhold
+
+    return search
+
+
+def view_pair_parser(description: str, out_help: str) -> argparse.ArgumentParser:
+    """The arguments of a diagnostic that measures a model's side views beside the label run's:
+    ``DATA SEGMENT LABEL_RUN [--limit N] [--out CSV]``."""
+    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("data", type=Path)
     ap.add_argument("segment", type=Path)
     ap.add_argument("label_run", type=Path)
     ap.add_argument("--limit", type=int, default=None, help="first N side views only")
-    ap.add_argument("--out", type=Path, default=None, help="per-view errors (CSV)")
-    ns = ap.parse_args(argv)
+    ap.add_argument("--out", type=Path, default=None, help=out_help)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ns = view_pair_parser(__doc__, "per-view errors (CSV)").parse_args(argv)
 
     import sunkit.measure.side as side
-    from sunkit.cloud.cylinder import fit_cylinder
-    from sunkit.io import read_samples
     from sunkit.io.capture import read_capture
     from sunkit.io.labels import rasterize_labels, read_labels
     from sunkit.measure import MeasureConfig, measure_view
 
     axes = label_axes(ns.label_run)
-    truth = pd.read_csv(ns.data / "truth.csv", dtype={"plant_id": str}).set_index("plant_id")["thickness_mm"]
-    rows = read_samples(ns.data / "samples.csv")
-    rows = rows[rows["view"] == "side"]
-    if ns.limit:
-        rows = rows.head(ns.limit)
+    truth, rows = side_views(ns.data, ns.limit)
     cfg = MeasureConfig.for_masks("model")
     own_search = side._search_band
     fixed: dict[str, np.ndarray] = {}
-
-    def oracle_search(run, pts, cen, tol):
-        band, rays, source, withhold = own_search(run, pts, cen, tol)
-        a = fixed["axis"] if float(fixed["axis"] @ band.axis) >= 0 else -fixed["axis"]
-        return fit_cylinder(pts, axis=a, taper=run.cfg.band_model == "cone"), rays, source, withhold
+    oracle_search = fixed_axis_search(own_search, fixed)
 
     res = []
     try:
