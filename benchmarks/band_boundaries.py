@@ -55,6 +55,15 @@ def depth_back_plane(run, band, upper_mm: float, lower_mm: float, *, search_mm: 
         The fitted band surface (axis line, radius, slope).
     upper_mm, lower_mm : float
         The front and back planes the mask's outline gives, mm along ``band.axis`` from ``band.point``.
+    search_mm, bin_mm : float, keyword-only
+        Search half-range around ``lower_mm`` and the axial bin width, mm.
+    min_bin_points : int, keyword-only
+        Depth points a bin needs to count.
+
+    Returns
+    -------
+    float
+        The hinge's ``t_b``, mm along ``band.axis`` from ``band.point`` (NaN without a fit).
     """
     from sunkit.cloud.project import back_project
     from sunkit.measure.thickness import cylindrical_coordinates, visible_theta_max
