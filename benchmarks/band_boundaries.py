@@ -103,7 +103,7 @@ def depth_back_plane(run, band, upper_mm: float, lower_mm: float, *, search_mm: 
     return best_tb
 
 
-def back_curve_step(color: np.ndarray, geometry, K: np.ndarray, *, reach_px: float = 8.0,
+def back_curve_step(color: np.ndarray, geometry, intrinsics, *, reach_px: float = 8.0,
                     side_px: float = 3.0) -> tuple[float, float] | None:
     """Whether a side view's back curve is a grey-level edge in its colour image.
 
@@ -119,10 +119,12 @@ def back_curve_step(color: np.ndarray, geometry, K: np.ndarray, *, reach_px: flo
     color : (H, W, 3) uint8
     geometry : sunkit.measure.geometry.MeasuredGeometry
         A side view's (camera frame, mm).
-    K : (3, 3) float
-        The colour image's camera matrix.
+    intrinsics : sunkit.io.Intrinsics
+        The colour image's pinhole camera.
     """
     from scipy.ndimage import gaussian_filter, map_coordinates
+
+    from sunkit.plots.overlays import project_points
 
     bp = geometry.back_plane
     if bp is None:
@@ -130,12 +132,8 @@ def back_curve_step(color: np.ndarray, geometry, K: np.ndarray, *, reach_px: flo
     pts = geometry.outline_mm[geometry.on_model & (np.abs(bp.signed_distance(geometry.outline_mm)) < 2.0)]
     if len(pts) < 5:
         return None
-
-    def px(p):
-        return np.stack([K[0, 0] * p[:, 0] / p[:, 2] + K[0, 2], K[1, 1] * p[:, 1] / p[:, 2] + K[1, 2]], 1)
-
-    uv = px(pts)
-    d = px(pts + 5.0 * bp.normal) - uv
+    uv = project_points(pts, intrinsics)
+    d = project_points(pts + 5.0 * bp.normal, intrinsics) - uv
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     s = np.arange(-reach_px, reach_px + 1e-9, 0.5)
     xs, ys = uv[:, :1] + s * d[:, :1], uv[:, 1:] + s * d[:, 1:]
@@ -198,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
             cap = read_capture(row["color"], row["depth"], row["intrinsics"])
             state["axis"] = axes[pid]
             th_l, (f_l, b_l), db_l = planes(cap, read_labels(lab))
-            step = back_curve_step(cap.color, state["geometry"], cap.intrinsics.K) \
+            step = back_curve_step(cap.color, state["geometry"], cap.intrinsics) \
                 if ns.image_step and state["geometry"] is not None else None
             th_m, (f_m, b_m), db_m = planes(cap, read_labels(poly))
             tr = float(truth.loc[pid])
