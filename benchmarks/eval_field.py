@@ -3,7 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/eval_field.py DATA --out DIR [--masks model labels] [--targets top central]
-        [--threads 1] [--edge-weights PT] [--weights PT] [--config YAML] [--samples CSV] [--[no-]centre-look] [--centre-look-deg DEG] [--[no-]join-same-head] [--[no-]rechoose-ambiguous] [--edge-crop-scales S ...] [--edge-crop-fusion F] [--[no-]edge-crop-flip]
+        [--threads 1] [--edge-weights PT] [--weights PT] [--config YAML] [--samples CSV] [--[no-]centre-look] [--centre-look-deg DEG] [--[no-]join-same-head] [--[no-]rechoose-ambiguous] [--edge-crop-scales S ...] [--edge-crop-fusion F] [--[no-]edge-crop-flip] [--zoom-margin-variants M ...]
 
 For each mask source and (with model masks) each ``PredictConfig.target``, runs ``sunkit measure
 DATA/samples.csv --masks M [--target T] --out DIR/M_T`` and scores ``plants.csv`` against
@@ -88,6 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--edge-crop-fusion", default=None, help="PredictConfig.edge_crop_fusion (model masks)")
     p.add_argument("--edge-crop-flip", action=argparse.BooleanOptionalAction, default=None,
                    help="PredictConfig.edge_crop_flip (model masks; default: the predictor's)")
+    p.add_argument("--zoom-margin-variants", nargs="+", default=None, metavar="M",
+                   help="PredictConfig.zoom_margin_variants (model masks; default: none)")
     p.add_argument("--centre-look-deg", type=float, default=None,
                    help="PredictConfig.centre_look_deg (model masks; default: the predictor's)")
     p.add_argument("--join-same-head", action=argparse.BooleanOptionalAction, default=None,
@@ -113,6 +115,8 @@ def main(argv: list[str] | None = None) -> int:
                     for scale in ns.edge_crop_scales or []:
                         cmd += ["--edge-crop-scales", scale]
                     cmd += [] if ns.edge_crop_fusion is None else ["--edge-crop-fusion", ns.edge_crop_fusion]
+                    for margin in ns.zoom_margin_variants or []:
+                        cmd += ["--zoom-margin-variants", margin]
                     cmd += [] if ns.edge_crop_flip is None else [
                         "--edge-crop-flip" if ns.edge_crop_flip else "--no-edge-crop-flip"]
                 subprocess.run(cmd, check=False, cwd=ROOT)

@@ -94,6 +94,7 @@ FLAG_TEXT = {
     "target_rechosen": ("the first choice of head disagreed with the side view; the runner-up, which agrees with "
                         "it, was measured instead"),
     "edge_crops_median": "the side view was measured once per edge crop; the measurement of median thickness is shown",
+    "zoom_crops_median": "the side view was measured once per zoom crop; the measurement of median thickness is shown",
     "band_outline_hidden_dropped": "band outline beside something nearer was left out of the band's boundary planes",
 }
 """What each quality flag of ``views.csv`` / ``plants.csv`` means, in words (the report's glossary)."""

@@ -61,3 +61,9 @@ def test_a_majority_with_a_thickness_is_needed(by_edge_pixels):
         measure_members(None, _masks(30), {"edge_variants": [_masks(0), _masks(14)]}, view="side", config=None)
     got, _ = measure_members(None, _masks(30), {"edge_variants": [_masks(8), _masks(14)]}, view="side", config=None)
     assert got.thickness_mm == 8.0
+
+
+def test_the_median_is_flagged_by_the_kind_of_variant(by_edge_pixels):
+    heads = {"edge_variants": [_masks(5), _masks(20)], "variants_flag": "zoom_crops_median"}
+    got, _ = measure_members(None, _masks(12), heads, view="side", config=None)
+    assert got.thickness_mm == 12.0 and got.flags == "a;zoom_crops_median"

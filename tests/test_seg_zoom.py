@@ -339,3 +339,32 @@ def test_edge_model_needs_zoom_and_a_single_edge_class():
     with pytest.raises(ValidationError, match="single-task disc-edge"):
         Predictor(SurfaceOnlyModel(), REFERENCE.replace(imgsz=128, zoom=True),
                   edge=Predictor(ContentModel(), REFERENCE.replace(imgsz=128)))
+
+
+def test_further_zoom_margins_are_whole_zoom_passes_kept_for_the_median():
+    color, gt, _ = _thin_rim_scene()
+    edge = Predictor(EdgeOnlyModel(), REFERENCE.replace(imgsz=128, classes=(1,)))
+    one = Predictor(SurfaceOnlyModel(), REFERENCE.replace(imgsz=128, zoom=True), edge=edge).predict(color, view="side")
+    cfg = REFERENCE.replace(imgsz=128, zoom=True, zoom_margin_variants=(1.55, 1.3))
+    three = Predictor(SurfaceOnlyModel(), cfg, edge=edge)
+    assert three.config.zoom_margin_variants == (1.3, 1.55)
+    variants = []
+    main = three.predict(color, view="side", variants=variants)
+    np.testing.assert_array_equal(main.masks, one.masks)  # the deployed margin's result, unchanged
+    assert len(variants) == 2
+    for v in variants:  # each its own zoom pass: both classes found again, placed alike
+        assert v.masks.shape == one.masks.shape
+        assert _iou(v.masks[0], one.masks[0]) > 0.8 and _iou(v.masks[1], gt[1]) > 0.6
+    assert any((v.masks[0] != one.masks[0]).any() for v in variants)  # another crop, another disc mask
+    front = []
+    three.predict(color, view="front", variants=front)
+    assert front == []  # a front view has no thickness to take the median of
+    assert three.predict(color, view="side").masks.shape == one.masks.shape  # no list: no variants
+
+
+def test_zoom_margin_variants_are_checked():
+    for bad in ((1.4,), (0.9, 1.3)):
+        with pytest.raises(ValidationError, match="zoom_margin_variants"):
+            PredictConfig(zoom_margin_variants=bad)
+    with pytest.raises(ValidationError, match="not with several edge_crop_scales"):
+        PredictConfig(zoom_margin_variants=(1.3,), edge_crop_scales=(0.9, 1.0))

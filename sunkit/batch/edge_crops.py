@@ -1,13 +1,15 @@
-"""A side view measured once per edge crop, the measurement of the median thickness kept.
+"""A side view measured once per edge crop or zoom crop, the measurement of the median thickness kept.
 
 With ``PredictConfig.edge_crop_fusion="median"`` and several ``edge_crop_scales``, the predictor
 keeps each further crop's disc edge apart (:func:`sunkit.batch.heads.model_masks`, its
-``edge_variants``): the same disc surface, another crop's band. Where the model's band outline
-falls moves with the crop, partly independently of the band itself (``benchmarks/segmentation.md``,
-"How much of the thickness error is where the crop falls"), so :func:`measure_members` measures the
-view once per crop and keeps the whole measurement (numbers, geometry, flags) whose thickness is the
-median of those that gave one, flagged ``edge_crops_median``. When fewer than a majority of the
-crops give a thickness, the zoom crop's own measurement stands.
+``edge_variants``): the same disc surface, another crop's band. With
+``PredictConfig.zoom_margin_variants`` each variant is a further zoom margin's masks, disc surface
+and band both. Where the model's band outline falls moves with the crop, partly independently of the
+band itself (``benchmarks/segmentation.md``, "How much of the thickness error is where the crop
+falls"), so :func:`measure_members` measures the view once per crop and keeps the whole measurement
+(numbers, geometry, flags) whose thickness is the median of those that gave one, flagged
+``edge_crops_median`` or ``zoom_crops_median``. When fewer than a majority of the crops give a
+thickness, the zoom crop's own measurement stands.
 """
 
 from __future__ import annotations
@@ -74,5 +76,5 @@ def measure_members(capture, masks: np.ndarray, heads: dict | None, *, view: str
             raise error
         return members[0]
     chosen, chosen_masks = members[with_thickness[(len(with_thickness) - 1) // 2][1]]
-    flags = [f for f in chosen.flags.split(";") if f] + ["edge_crops_median"]
+    flags = [f for f in chosen.flags.split(";") if f] + [(heads or {}).get("variants_flag", "edge_crops_median")]
     return dataclasses.replace(chosen, flags=";".join(flags)), chosen_masks

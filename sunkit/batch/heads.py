@@ -23,8 +23,9 @@ __all__ = ["model_masks", "with_heads"]
 def model_masks(predictor: Any, capture: Capture, view: str, *, runner_up: bool = False) -> tuple[np.ndarray, dict | None]:
     """The capture's ``(2, H, W)`` model masks and what the first pass saw: ``{"n_heads": int,
     "ambiguous": bool}`` (None from a predictor without a zooming first pass), with
-    ``"edge_variants"``, a list of ``(2, H, W)`` masks, one per further edge crop, when the predictor
-    keeps them apart (``PredictConfig.edge_crop_fusion="median"``, side views). With
+    ``"edge_variants"``, a list of ``(2, H, W)`` masks, one per further edge crop or zoom margin, when
+    the predictor keeps them apart (``PredictConfig.edge_crop_fusion="median"`` or
+    ``zoom_margin_variants``, side views; ``"variants_flag"`` the flag of their median). With
     ``PredictConfig.target="central"`` the masks are the target head's (:mod:`sunkit.seg.target`);
     with ``runner_up`` also, those of the head the choice ranked second
     (:func:`sunkit.seg.target.choose_runner_up`)."""
@@ -60,25 +61,29 @@ def model_masks(predictor: Any, capture: Capture, view: str, *, runner_up: bool 
 
     extra = {"depth_mm": depth_mm} if getattr(predictor, "needs_depth", False) else {}
     variants: list | None = None
-    if cfg.edge_crop_fusion == "median" and len(cfg.edge_crop_scales) > 1 and view != "front":
+    margins = getattr(cfg, "zoom_margin_variants", ())
+    if view != "front" and (margins or (cfg.edge_crop_fusion == "median" and len(cfg.edge_crop_scales) > 1)):
         extra["variants"] = variants = []
+    flag = "zoom_crops_median" if margins else "edge_crops_median"
     result = predictor.predict(capture.color, view=view, choose=choose, **extra)
     if not central:
         return np.asarray(result.masks), {"n_heads": seen[0], "ambiguous": False,
-                                          **_edge_variants([np.asarray(v.masks) for v in variants or []])}
+                                          **_edge_variants([np.asarray(v.masks) for v in variants or []], flag)}
     head = seen[0]
 
     def target(res):
         return np.asarray(res.masks if head.index is None else select_target_instances(res, head, depth_mm)[0])
 
     return target(result), {"n_heads": head.n_heads, "ambiguous": head.ambiguous,
-                            **_edge_variants([target(v) for v in variants or []])}
+                            **_edge_variants([target(v) for v in variants or []], flag)}
 
 
-def _edge_variants(masks: list[np.ndarray]) -> dict:
-    """``{"edge_variants": masks}`` when there are any (each ``(2, H, W)`` bool: the capture's masks
-    with a further edge crop's disc edge, ``PredictConfig.edge_crop_fusion="median"``), else ``{}``."""
-    return {"edge_variants": masks} if masks else {}
+def _edge_variants(masks: list[np.ndarray], flag: str) -> dict:
+    """``{"edge_variants": masks, "variants_flag": flag}`` when there are any (each ``(2, H, W)`` bool:
+    the capture's masks with a further edge crop's disc edge, ``PredictConfig.edge_crop_fusion=
+    "median"``, or a further zoom margin's masks, ``PredictConfig.zoom_margin_variants``; ``flag``
+    names the median's kind), else ``{}``."""
+    return {"edge_variants": masks, "variants_flag": flag} if masks else {}
 
 
 def with_heads(measurement: ViewMeasurement, heads: dict | None) -> ViewMeasurement:

@@ -26,6 +26,7 @@ from sunkit.cli.seg_options import (
     Refiner,
     Target,
     Zoom,
+    ZoomMarginVariants,
     predict_config,
 )
 
@@ -52,6 +53,7 @@ def measure(
     edge_crop_scales: EdgeCropScales = None,
     edge_crop_fusion: EdgeCropFusion = None,
     edge_crop_flip: EdgeCropFlip = None,
+    zoom_margin_variants: ZoomMarginVariants = None,
     backend: Backend = None,
     target: Target = None,
     centre_look: CentreLook = None,
@@ -81,7 +83,8 @@ def measure(
            "refiner": refiner, "edge_weights": edge_weights, "backend": backend, "target": target,
            "centre_look": centre_look, "centre_look_deg": centre_look_deg, "join_same_head": join_same_head,
            "rechoose_ambiguous": rechoose_ambiguous, "edge_crop_scales": edge_crop_scales,
-           "edge_crop_fusion": edge_crop_fusion, "edge_crop_flip": edge_crop_flip}
+           "edge_crop_fusion": edge_crop_fusion, "edge_crop_flip": edge_crop_flip,
+           "zoom_margin_variants": zoom_margin_variants}
     given = [f"--{k.replace('_', '-')}" for k, v in seg.items() if v is not None]
     if masks.value != "model" and (given or weights is not None):
         raise typer.BadParameter(f"{', '.join(given or ['--weights'])}: segmentation options need --masks model")

@@ -179,7 +179,9 @@ class Predictor:
         variants : list, keyword-only
             With an edge model and ``edge_crop_fusion="median"``: receives, per further crop of
             ``edge_crop_scales``, the returned result with that crop's disc edge in place of the
-            zoom crop's (image pixels); left empty otherwise.
+            zoom crop's (image pixels); with ``zoom_margin_variants``, in any view but a front view,
+            the result of each further margin's zoom crop that detects anything (a whole second
+            pass: disc surface and disc edge); left empty otherwise.
 
         Returns
         -------
@@ -204,23 +206,35 @@ class Predictor:
         else:
             window = self.zoom_window(first, index=chosen)
         if window is not None:
-            crop, origin = crop_square(color, *window)
-            if self.refiner is None:
-                res = self._segment(crop)
-            else:
-                soft = self._segment_soft(crop)
-                res = self.refiner.apply(crop, soft.result, soft.probs)
-            further = []
-            if self.edge is not None and view != "front":
-                edge_res, further = self._edge_pass(color, window, depth_mm, (crop, origin))
-                res = res.with_classes_from(edge_res, (EDGE_CLASS,))
-            second = paste_result(res, origin, color.shape[:2])
+            second, further = self._zoom_pass(color, window, depth_mm, view)
             if len(second.scores):
                 if variants is not None:
                     variants.extend(second.with_classes_from(paste_result(e, o, color.shape[:2]), (EDGE_CLASS,))
                                     for e, o in further)
+                    if view != "front":  # the further zoom margins, each a whole zoom pass
+                        centre, side = window
+                        for m in cfg.zoom_margin_variants:
+                            other = self._zoom_pass(color, (centre, side * m / cfg.zoom_margin), depth_mm, view)[0]
+                            variants.extend([other] if len(other.scores) else [])
                 return second
         return first.above(cfg.conf)
+
+    def _zoom_pass(self, color: np.ndarray, window: tuple[tuple[float, float], float], depth_mm: np.ndarray | None,
+                   view: str | None) -> tuple[SegResult, list[tuple[SegResult, tuple[int, int]]]]:
+        """The second pass on the zoom crop ``window`` (centre, side; px): the main model (and refiner)
+        with the edge model's disc edge in every view but a front view, in image pixels; and the
+        further edge crops' own results (:meth:`_edge_pass`, crop pixels and origin)."""
+        crop, origin = crop_square(color, *window)
+        if self.refiner is None:
+            res = self._segment(crop)
+        else:
+            soft = self._segment_soft(crop)
+            res = self.refiner.apply(crop, soft.result, soft.probs)
+        further = []
+        if self.edge is not None and view != "front":
+            edge_res, further = self._edge_pass(color, window, depth_mm, (crop, origin))
+            res = res.with_classes_from(edge_res, (EDGE_CLASS,))
+        return paste_result(res, origin, color.shape[:2]), further
 
     def predict_crop(self, color: np.ndarray) -> CropPrediction | None:
         """The zoom pass of :meth:`predict` on ``color`` ((H, W, 3) uint8 RGB) before any refiner, with

@@ -111,6 +111,14 @@ class PredictConfig:
     edge_crop_flip : bool
         The further crops (scale not 1) are flip-fused as the zoom crop is (with ``flip_tta``);
         False: one unmirrored pass each, one edge forward per further crop instead of two.
+    zoom_margin_variants : tuple of float
+        Further zoom margins (each >= 1, not ``zoom_margin``): where sunkit measures captures, a side
+        view is also segmented on the zoom crop of each, around the same head box (the main model's
+        zoom pass and the edge model, as on the zoom crop), measured once per crop, and keeps the
+        measurement of the median thickness (:mod:`sunkit.batch.edge_crops`, flag
+        ``zoom_crops_median``). Empty (the default): the zoom crop alone. Each margin costs a zoom
+        pass and an edge pass (``benchmarks/segmentation.md``, "the median thickness of three zoom
+        crops"); not with several ``edge_crop_scales``.
     backend : {"torch", "onnx"}
         What runs the model's forward: torch eager (the training and reference path), or ONNX
         Runtime on the CPU (:mod:`sunkit.seg.onnx_backend`: the weights exported once, cached by
@@ -168,6 +176,7 @@ class PredictConfig:
     edge_crop_scales: tuple[float, ...] = (1.0,)
     edge_crop_fusion: str = "probabilities"
     edge_crop_flip: bool = True
+    zoom_margin_variants: tuple[float, ...] = ()
     backend: str = "onnx"
     target: str = "central"
     centre_look: bool = True
@@ -234,6 +243,13 @@ class PredictConfig:
             raise ValidationError(f"edge_crop_fusion: expected one of {', '.join(EDGE_CROP_FUSIONS)}, "
                                   f"got {self.edge_crop_fusion!r}")
         put("edge_crop_flip", bool(self.edge_crop_flip))
+        margins = tuple(sorted({float(v) for v in np.atleast_1d(self.zoom_margin_variants)}))
+        if not all(v >= 1.0 and v != self.zoom_margin for v in margins):
+            raise ValidationError("zoom_margin_variants: expected zoom margins >= 1 other than zoom_margin "
+                                  f"({self.zoom_margin:g}), got {self.zoom_margin_variants!r}")
+        if margins and len(scales) > 1:
+            raise ValidationError("zoom_margin_variants: not with several edge_crop_scales (one or the other)")
+        put("zoom_margin_variants", margins)
 
     def replace(self, **changes) -> PredictConfig:
         """A copy with ``changes`` applied (validated again)."""
