@@ -130,3 +130,23 @@ def test_band_boundaries_compares_the_two_planes_of_two_mask_sources_on_one_axis
     assert out["with_image_step"] == len(st) >= 1
     assert ((st["labels_step_within_1px"] >= 0) & (st["labels_step_within_1px"] <= 1)).all()
     assert (st["labels_grey_ratio_behind"] > 0).all()
+
+
+def test_field_aim_finds_the_neighbour_nearer_the_image_centre_and_lists_the_tail(tmp_path):
+    from field_aim import tail, view_rows
+
+    # field_tune8 p0030 (benchmarks/field.md): a nearer neighbour's head is more central than the plant
+    rows = {r["view"]: r for r in view_rows(888, 29)}
+    front = rows["front"]
+    assert set(rows) == {"front", "side"} and 0.0 <= front["target_deg"] < 20.0
+    assert front["neighbour_nearer_axis"] and front["neighbour_deg"] < front["target_deg"]
+    assert front["neighbour_z_mm"] < front["target_z_mm"] and front["neighbour_lower_cost"]
+    views = pd.DataFrame([{"plant_id": "p0001", "neighbour_nearer_axis": True},
+                          {"plant_id": "p0002", "neighbour_nearer_axis": False}])
+    pd.DataFrame({"plant_id": ["p0001", "p0002", "p0003"], "diameter_mm": [100.0, 260.0, 201.0],
+                  "flags": ["", "views_disagree", ""]}).to_csv(tmp_path / "plants.csv", index=False)
+    pd.DataFrame({"plant_id": ["p0001", "p0002", "p0003"],
+                  "diameter_mm": [200.0, 200.0, 200.0]}).to_csv(tmp_path / "truth.csv", index=False)
+    got = tail(tmp_path, tmp_path, views)
+    assert list(got["plant_id"]) == ["p0001", "p0002"]  # -50 % and +30 %, sorted; p0003 is 0.5 % off
+    assert list(got["neighbour_nearer_axis"]) == [True, False]
