@@ -3,7 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/eval_field.py DATA --out DIR [--masks model labels] [--targets top central]
-        [--threads 1] [--edge-weights PT] [--weights PT] [--config YAML] [--samples CSV] [--[no-]centre-look] [--centre-look-deg DEG] [--[no-]join-same-head] [--[no-]rechoose-ambiguous] [--edge-crop-scales S ...] [--edge-crop-fusion F] [--[no-]edge-crop-flip] [--zoom-margin-variants M ...]
+        [--threads 1] [--edge-weights PT] [--weights PT] [--config YAML] [--samples CSV] [--[no-]centre-look] [--centre-look-deg DEG] [--[no-]join-same-head] [--[no-]rechoose-ambiguous] [--edge-crop-scales S ...] [--edge-crop-fusion F] [--[no-]edge-crop-flip] [--zoom-margin-variants M ...] [--[no-]edge-with-main]
 
 For each mask source and (with model masks) each ``PredictConfig.target``, runs ``sunkit measure
 DATA/samples.csv --masks M [--target T] --out DIR/M_T`` and scores ``plants.csv`` against
@@ -90,6 +90,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="PredictConfig.edge_crop_flip (model masks; default: the predictor's)")
     p.add_argument("--zoom-margin-variants", nargs="+", default=None, metavar="M",
                    help="PredictConfig.zoom_margin_variants (model masks; default: none)")
+    p.add_argument("--edge-with-main", action=argparse.BooleanOptionalAction, default=None,
+                   help="PredictConfig.edge_with_main (model masks; default: the predictor's)")
     p.add_argument("--centre-look-deg", type=float, default=None,
                    help="PredictConfig.centre_look_deg (model masks; default: the predictor's)")
     p.add_argument("--join-same-head", action=argparse.BooleanOptionalAction, default=None,
@@ -109,7 +111,8 @@ def main(argv: list[str] | None = None) -> int:
                     cmd += ["--target", target] + (["--edge-weights", ns.edge_weights] if ns.edge_weights else [])
                     cmd += ["--weights", ns.weights] if ns.weights else []
                     for flag, on in (("centre-look", ns.centre_look), ("join-same-head", ns.join_same_head),
-                                     ("rechoose-ambiguous", ns.rechoose_ambiguous)):
+                                     ("rechoose-ambiguous", ns.rechoose_ambiguous),
+                                     ("edge-with-main", ns.edge_with_main)):
                         cmd += [] if on is None else [f"--{flag}" if on else f"--no-{flag}"]
                     cmd += [] if ns.centre_look_deg is None else ["--centre-look-deg", str(ns.centre_look_deg)]
                     for scale in ns.edge_crop_scales or []:

@@ -368,3 +368,39 @@ def test_zoom_margin_variants_are_checked():
             PredictConfig(zoom_margin_variants=bad)
     with pytest.raises(ValidationError, match="not with several edge_crop_scales"):
         PredictConfig(zoom_margin_variants=(1.3,), edge_crop_scales=(0.9, 1.0))
+
+
+class ShiftedEdgeModel(EdgeOnlyModel):
+    """The single-task stand-in with its band drawn one prototype cell (4 letterbox px) lower."""
+
+    def forward(self, x):
+        preds, proto = super().forward(x)
+        preds = preds.clone()
+        preds[:, 1] += 4.0  # the box's centre row, letterbox px
+        proto = proto.clone()
+        proto[:, 1] = torch.roll(proto[:, 1], shifts=1, dims=1)
+        return preds, proto
+
+
+def _rows(mask):
+    return np.nonzero(mask)[0].mean()
+
+
+def test_edge_with_main_averages_the_two_models_bands_on_the_zoom_crop():
+    color, gt, _ = _thin_rim_scene()
+    cfg = REFERENCE.replace(imgsz=128, zoom=True)
+    shifted = Predictor(ShiftedEdgeModel(), REFERENCE.replace(imgsz=128, classes=(1,)))
+    edge_alone = Predictor(ContentModel(), cfg, edge=shifted).predict(color, view="side")
+    main_alone = Predictor(ContentModel(), cfg).predict(color, view="side")
+    both = Predictor(ContentModel(), cfg.replace(edge_with_main=True), edge=shifted)
+    got = both.predict(color, view="side")
+    assert _rows(main_alone.masks[1]) < _rows(got.masks[1]) < _rows(edge_alone.masks[1])  # between the two
+    assert not (got.masks[1] & ~(edge_alone.masks[1] | main_alone.masks[1])).any()
+    np.testing.assert_array_equal(got.masks[0], main_alone.masks[0])  # the disc surface is the main model's
+    np.testing.assert_array_equal(both.predict(color, view="front").masks, main_alone.masks)
+    # a main model that finds no band leaves the edge model's alone
+    lone = Predictor(SurfaceOnlyModel(), cfg.replace(edge_with_main=True), edge=shifted).predict(color, view="side")
+    np.testing.assert_array_equal(lone.masks[1], Predictor(SurfaceOnlyModel(), cfg, edge=shifted).predict(
+        color, view="side").masks[1])
+    with pytest.raises(ValidationError, match="edge_with_main"):
+        PredictConfig(edge_with_main=True, edge_crop_scales=(0.9, 1.0))

@@ -19,6 +19,7 @@ from sunkit.cli.seg_options import (
     EdgeCropFusion,
     EdgeCropScales,
     EdgeWeights,
+    EdgeWithMain,
     FlipTta,
     JoinSameHead,
     MaskThreshold,
@@ -54,6 +55,7 @@ def measure(
     edge_crop_fusion: EdgeCropFusion = None,
     edge_crop_flip: EdgeCropFlip = None,
     zoom_margin_variants: ZoomMarginVariants = None,
+    edge_with_main: EdgeWithMain = None,
     backend: Backend = None,
     target: Target = None,
     centre_look: CentreLook = None,
@@ -84,7 +86,7 @@ def measure(
            "centre_look": centre_look, "centre_look_deg": centre_look_deg, "join_same_head": join_same_head,
            "rechoose_ambiguous": rechoose_ambiguous, "edge_crop_scales": edge_crop_scales,
            "edge_crop_fusion": edge_crop_fusion, "edge_crop_flip": edge_crop_flip,
-           "zoom_margin_variants": zoom_margin_variants}
+           "zoom_margin_variants": zoom_margin_variants, "edge_with_main": edge_with_main}
     given = [f"--{k.replace('_', '-')}" for k, v in seg.items() if v is not None]
     if masks.value != "model" and (given or weights is not None):
         raise typer.BadParameter(f"{', '.join(given or ['--weights'])}: segmentation options need --masks model")

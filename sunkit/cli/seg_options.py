@@ -15,7 +15,8 @@ from sunkit.seg.predict_config import BACKENDS, EDGE_CROP_FUSIONS, TARGETS, Pred
 __all__ = [
     "Backend", "CentreLook", "CentreLookDeg", "Conf", "Device", "EdgeCropFlip", "EdgeCropFusion", "EdgeCropScales",
     "EdgeWeights", "FlipTta", "JoinSameHead",
-    "MaskThreshold", "RechooseAmbiguous", "Refiner", "Target", "Zoom", "ZoomMarginVariants", "predict_config",
+    "EdgeWithMain", "MaskThreshold", "RechooseAmbiguous", "Refiner", "Target", "Zoom", "ZoomMarginVariants",
+    "predict_config",
 ]
 
 _D = PredictConfig()
@@ -48,6 +49,9 @@ EdgeCropFusion = Annotated[str | None, typer.Option(
 EdgeCropFlip = Annotated[bool | None, typer.Option(
     "--edge-crop-flip/--no-edge-crop-flip", help="Flip-fuse the further edge crops as the zoom crop (else one "
     f"pass each). Default: {'on' if _D.edge_crop_flip else 'off'}.")]
+EdgeWithMain = Annotated[bool | None, typer.Option(
+    "--edge-with-main/--no-edge-with-main", help="Average the edge model's band with the main model's own on "
+    f"the zoom crop (no further pass). Default: {'on' if _D.edge_with_main else 'off'}.")]
 ZoomMarginVariants = Annotated[list[float] | None, typer.Option(
     "--zoom-margin-variants", help="Further zoom margins (repeat the option): sunkit measure also segments a "
     "side view on the zoom crop of each and keeps the measurement of median thickness. Each costs a zoom and an "
@@ -86,7 +90,8 @@ def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_
                    rechoose_ambiguous: bool | None = None,
                    edge_crop_scales: list[float] | None = None, edge_crop_fusion: str | None = None,
                    edge_crop_flip: bool | None = None,
-                   zoom_margin_variants: list[float] | None = None) -> PredictConfig:
+                   zoom_margin_variants: list[float] | None = None,
+                   edge_with_main: bool | None = None) -> PredictConfig:
     """The :class:`PredictConfig` of the options given (None: the default); ``'none'`` switches the
     refiner or the edge model off.
 
@@ -102,7 +107,8 @@ def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_
                "rechoose_ambiguous": rechoose_ambiguous,
                "edge_crop_scales": tuple(edge_crop_scales) if edge_crop_scales else None,
                "edge_crop_fusion": edge_crop_fusion, "edge_crop_flip": edge_crop_flip,
-               "zoom_margin_variants": tuple(zoom_margin_variants) if zoom_margin_variants else None}
+               "zoom_margin_variants": tuple(zoom_margin_variants) if zoom_margin_variants else None,
+               "edge_with_main": edge_with_main}
     config = PredictConfig(**{k: v for k, v in options.items() if v is not None})
     if refiner is not None and refiner.lower() == "none":
         config = config.replace(refiner=None)

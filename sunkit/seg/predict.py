@@ -1,5 +1,4 @@
-"""Segmentation inference: :class:`PredictConfig`, a :class:`Predictor` around a trained model, and
-:func:`load_predictor`.
+"""Segmentation inference: a :class:`Predictor` around a trained model, and :func:`load_predictor`.
 
 Pipeline of :meth:`Predictor.predict` (masks at the original resolution, as ``retina_masks=True``):
 
@@ -221,18 +220,21 @@ class Predictor:
 
     def _zoom_pass(self, color: np.ndarray, window: tuple[tuple[float, float], float], depth_mm: np.ndarray | None,
                    view: str | None) -> tuple[SegResult, list[tuple[SegResult, tuple[int, int]]]]:
-        """The second pass on the zoom crop ``window`` (centre, side; px): the main model (and refiner)
-        with the edge model's disc edge in every view but a front view, in image pixels; and the
-        further edge crops' own results (:meth:`_edge_pass`, crop pixels and origin)."""
+        """The second pass on the zoom crop ``window`` (centre, side; px), in image pixels: the main model
+        (and refiner) with the edge model's disc edge in every view but a front view; and the further
+        edge crops' own results (:meth:`_edge_pass`, crop pixels and origin)."""
         crop, origin = crop_square(color, *window)
-        if self.refiner is None:
+        edge_view = self.edge is not None and view != "front"
+        soft = None
+        if self.refiner is None and not (edge_view and self.config.edge_with_main):
             res = self._segment(crop)
         else:
             soft = self._segment_soft(crop)
-            res = self.refiner.apply(crop, soft.result, soft.probs)
+            res = soft.result if self.refiner is None else self.refiner.apply(crop, soft.result, soft.probs)
         further = []
-        if self.edge is not None and view != "front":
-            edge_res, further = self._edge_pass(color, window, depth_mm, (crop, origin))
+        if edge_view:
+            edge_res, further = self._edge_pass(color, window, depth_mm, (crop, origin),
+                                                soft if self.config.edge_with_main else None)
             res = res.with_classes_from(edge_res, (EDGE_CLASS,))
         return paste_result(res, origin, color.shape[:2]), further
 
@@ -283,11 +285,13 @@ class Predictor:
         return ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2), side
 
     def _edge_pass(self, color: np.ndarray, window: tuple[tuple[float, float], float], depth_mm: np.ndarray | None,
-                   zoom_crop: tuple[np.ndarray, tuple[int, int]]) -> tuple[SegResult, list[tuple[SegResult, tuple[int, int]]]]:
+                   zoom_crop: tuple[np.ndarray, tuple[int, int]], main: SoftResult | None = None,
+                   ) -> tuple[SegResult, list[tuple[SegResult, tuple[int, int]]]]:
         """The edge model's detections on the zoom crop ``window`` (centre, side; ``zoom_crop`` its
         colour and origin, already cut; in the crop's pixels), over the crops of ``edge_crop_scales`` fused
         (:func:`sunkit.seg.tta.fuse_crops`), and, with ``edge_crop_fusion="median"``, the further
-        crops' own (crop pixels, origin)."""
+        crops' own (crop pixels, origin). With ``main`` (the main model's zoom pass with its
+        probabilities, ``edge_with_main``), the two models' best bands averaged over the one crop."""
         cfg, edge = self.config, self.edge
         centre, side = window
         crops, origins = [], []
@@ -298,6 +302,10 @@ class Predictor:
             crops.append(crop)
             origins.append(origin)
         base = cfg.edge_crop_scales.index(1.0)
+        if main is not None:  # one crop (the config's check): the two models' bands averaged
+            fused = fuse_crops([edge._segment_soft(crops[base]), main], [origins[base]] * 2, 0, EDGE_CLASS,
+                               edge.config.mask_threshold[EDGE_CLASS])
+            return fused.above(edge.config.conf), []
         if len(crops) == 1 or cfg.edge_crop_fusion == "median":
             own = edge._segment(crops[base])
             if len(crops) == 1:
@@ -399,8 +407,7 @@ class Predictor:
             logits = (det[:, 6:] @ p.reshape(p.shape[0], -1)).reshape(n, *p.shape[1:])  # [N, h/4, w/4]
             refine = {}
             if cfg.refine_classes:  # default radius: half a prototype cell in original pixels
-                cell_px = 4.0 / min(ratio)
-                radius = cfg.refine_radius_px or max(1, round(cell_px / 2))
+                radius = cfg.refine_radius_px or max(1, round(4.0 / min(ratio) / 2))
                 which = np.array([mapping[int(c)] in cfg.refine_classes for c in det[:, 5].tolist()])
                 refine = {"guide": color[..., :3], "refine": which, "radius_px": int(radius), "eps": cfg.refine_eps}
             bm = soft_masks_in_boxes(logits, boxes, ratio, pad, (h0, w0), thresholds=thr, soft=firsts, **refine)
@@ -409,16 +416,12 @@ class Predictor:
             if with_probs:
                 best = {det_cls[k]: SoftMask(boxes[k], float(det[k, 4]), bp.row0, bp.col0, bp.prob, float(thr[k]))
                         for k, bp in bm.probs.items() if keep[k]}
-            inst_np = inst_np[keep]
-            boxes_np = boxes[keep]
-            det = det[keep]
+            inst_np, boxes_np, det = inst_np[keep], boxes[keep], det[keep]
             scores_np = det[:, 4].astype(np.float64)
             cls_np = np.array([mapping[int(c)] for c in det[:, 5].tolist()], dtype=np.int64)
         else:
-            boxes_np = np.zeros((0, 4))
-            scores_np = np.zeros(0)
-            cls_np = np.zeros(0, dtype=np.int64)
-            inst_np = np.zeros((0, h0, w0), dtype=bool)
+            boxes_np, scores_np = np.zeros((0, 4)), np.zeros(0)
+            cls_np, inst_np = np.zeros(0, dtype=np.int64), np.zeros((0, h0, w0), dtype=bool)
         res = SegResult.from_detections(inst_np, boxes_np, scores_np, cls_np, cfg.num_classes, cfg.merge)
         return SoftPass(res, best)
 

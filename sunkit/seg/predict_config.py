@@ -119,6 +119,12 @@ class PredictConfig:
         ``zoom_crops_median``). Empty (the default): the zoom crop alone. Each margin costs a zoom
         pass and an edge pass (``benchmarks/segmentation.md``, "the median thickness of three zoom
         crops"); not with several ``edge_crop_scales``.
+    edge_with_main : bool
+        With an edge model, average its best band's mask probabilities with the main model's own
+        best disc-edge detection on the zoom crop (both flip-fused; no further forward) and threshold
+        at the edge threshold, in every view but a front view (``benchmarks/segmentation.md``, "The
+        edge model and the main model's own edge, averaged"). Off: the edge model's band alone.
+        Not with several ``edge_crop_scales``.
     backend : {"torch", "onnx"}
         What runs the model's forward: torch eager (the training and reference path), or ONNX
         Runtime on the CPU (:mod:`sunkit.seg.onnx_backend`: the weights exported once, cached by
@@ -177,6 +183,7 @@ class PredictConfig:
     edge_crop_fusion: str = "probabilities"
     edge_crop_flip: bool = True
     zoom_margin_variants: tuple[float, ...] = ()
+    edge_with_main: bool = False
     backend: str = "onnx"
     target: str = "central"
     centre_look: bool = True
@@ -250,6 +257,9 @@ class PredictConfig:
         if margins and len(scales) > 1:
             raise ValidationError("zoom_margin_variants: not with several edge_crop_scales (one or the other)")
         put("zoom_margin_variants", margins)
+        put("edge_with_main", bool(self.edge_with_main))
+        if self.edge_with_main and len(scales) > 1:
+            raise ValidationError("edge_with_main: not with several edge_crop_scales (one or the other)")
 
     def replace(self, **changes) -> PredictConfig:
         """A copy with ``changes`` applied (validated again)."""
