@@ -42,6 +42,7 @@ def view_rows(seed: int, index: int, profile: str = "field", depth_weight_deg_pe
     whether it is nearer the axis and whether its target-rule cost is lower than the target's."""
     import open3d as o3d
 
+    from sunkit.plots.overlays import project_points
     from sunkit.seg.target import TargetRule
     from sunkit.synth.writer import plant_scene
 
@@ -57,7 +58,7 @@ def view_rows(seed: int, index: int, profile: str = "field", depth_weight_deg_pe
             p = R @ (nb.centre_mm - pose.C)
             if p[2] <= 0:
                 continue
-            u, v = pre.fx * p[0] / p[2] + pre.cx, pre.fy * p[1] / p[2] + pre.cy
+            u, v = project_points(p, pre)[0]  # the preset's pinhole (fx, fy, cx, cy)
             if not (0 <= u < pre.width and 0 <= v < pre.height):
                 continue
             ray = np.concatenate([pose.C, nb.centre_mm - pose.C]).astype(np.float32)[None]

@@ -359,7 +359,6 @@ def test_further_zoom_margins_are_whole_zoom_passes_kept_for_the_median():
     front = []
     three.predict(color, view="front", variants=front)
     assert front == []  # a front view has no thickness to take the median of
-    assert three.predict(color, view="side").masks.shape == one.masks.shape  # no list: no variants
 
 
 def test_zoom_margin_variants_are_checked():

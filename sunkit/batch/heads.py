@@ -61,7 +61,7 @@ def model_masks(predictor: Any, capture: Capture, view: str, *, runner_up: bool 
 
     extra = {"depth_mm": depth_mm} if getattr(predictor, "needs_depth", False) else {}
     variants: list | None = None
-    margins = getattr(cfg, "zoom_margin_variants", ())
+    margins = cfg.zoom_margin_variants
     if view != "front" and (margins or (cfg.edge_crop_fusion == "median" and len(cfg.edge_crop_scales) > 1)):
         extra["variants"] = variants = []
     flag = "zoom_crops_median" if margins else "edge_crops_median"
