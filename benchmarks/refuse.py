@@ -4,6 +4,7 @@ Usage::
 
     .venv/bin/python benchmarks/refuse.py RUN TRUTH_CSV [RUN TRUTH_CSV ...] --disagree-rule larger front
     .venv/bin/python benchmarks/refuse.py RUN TRUTH_CSV [RUN TRUTH_CSV ...] --withhold-ambiguous
+    .venv/bin/python benchmarks/refuse.py RUN TRUTH_CSV [RUN TRUTH_CSV ...] --withhold-larger-side
 
 ``RUN`` is the output folder of ``sunkit measure`` (its ``views.csv`` and ``provenance.json``).
 Each plant's views (``views.csv``, values as written: 0.01 mm) go through
@@ -12,7 +13,9 @@ the plants are scored against ``TRUTH_CSV`` as ``eval_field.py`` scores them, pe
 runs together (``benchmarks/field.md``, "Two views that disagree on field scenes").
 ``--withhold-ambiguous`` instead fuses every run with the default rule, without and with
 ``fuse_plant(withhold_ambiguous=True)`` (``benchmarks/field.md``, "A close call that nothing
-confirms").
+confirms"). ``--withhold-larger-side`` fuses every run without and with
+``fuse_plant(withhold_larger_side=True)`` and adds the thickness columns (``benchmarks/field.md``,
+"A side view larger than its front").
 """
 
 from __future__ import annotations
@@ -52,6 +55,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--disagree-rule", nargs="+", default=["larger", "front"])
     ap.add_argument("--withhold-ambiguous", action="store_true",
                     help="compare withhold_ambiguous off and on (the default disagree rule) instead")
+    ap.add_argument("--withhold-larger-side", action="store_true",
+                    help="compare withhold_larger_side off and on (the default disagree rule), thickness included")
     args = ap.parse_args(argv)
     if len(args.pairs) % 2:
         ap.error("give RUN TRUTH_CSV pairs")
@@ -60,7 +65,10 @@ def main(argv: list[str] | None = None) -> int:
     runs = [(Path(a), Path(b)) for a, b in zip(args.pairs[::2], args.pairs[1::2], strict=True)]
     cols = ["diameter_mape", "diameter_r2", "diameter_coverage", "diameter_off_15pct", "diameter_off_15pct_unflagged",
             "diameter_worst_pct"]
-    if args.withhold_ambiguous:
+    if args.withhold_larger_side:
+        cols += ["thickness_mape", "thickness_r2", "thickness_coverage"]
+        settings = [(f"withhold_larger_side={on}", {"withhold_larger_side": on}) for on in (False, True)]
+    elif args.withhold_ambiguous:
         settings = [(f"withhold_ambiguous={on}", {"withhold_ambiguous": on}) for on in (False, True)]
     else:
         settings = [(rule, {"disagree_rule": rule}) for rule in args.disagree_rule]

@@ -63,3 +63,22 @@ def test_fuse_plant_withholds_a_close_call_that_no_second_view_confirms():
     assert fuse_plant([close, side], withhold_ambiguous=True).diameter_mm == fuse_plant([close, side]).diameter_mm
     clear = ViewMeasurement("p1", "front", diameter_mm=200.0)
     assert fuse_plant([clear, failed_side], withhold_ambiguous=True).diameter_mm == 200.0
+
+
+def test_fuse_plant_withholds_the_thickness_of_a_side_view_larger_than_its_front():
+    front = ViewMeasurement("p1", "front", diameter_mm=200.0, diameter_u_mm=2.0)
+    wide = ViewMeasurement("p1", "side", diameter_mm=280.0, diameter_u_mm=5.0, thickness_mm=45.0, thickness_u_mm=3.0)
+    pm = fuse_plant([front, wide], fuse="front")
+    assert pm.thickness_mm == 45.0 and "views_disagree" in pm.flags  # off by default
+    pm = fuse_plant([front, wide], fuse="front", withhold_larger_side=True)
+    assert math.isnan(pm.thickness_mm) and math.isnan(pm.thickness_u_mm)
+    assert pm.flags.split(";") == ["views_disagree", "thickness_withheld_side_larger"]
+    assert (pm.diameter_mm, pm.diameter_source) == (200.0, "front")  # the diameter as without the setting
+    # a smaller side view (occlusion only shrinks a width), views that agree, and a side value taken keep it
+    narrow = ViewMeasurement("p1", "side", diameter_mm=150.0, diameter_u_mm=5.0, thickness_mm=30.0)
+    assert fuse_plant([front, narrow], fuse="front", withhold_larger_side=True).thickness_mm == 30.0
+    close = ViewMeasurement("p1", "side", diameter_mm=205.0, diameter_u_mm=5.0, thickness_mm=31.0)
+    assert fuse_plant([front, close], fuse="front", withhold_larger_side=True).thickness_mm == 31.0
+    hidden = ViewMeasurement("p1", "front", diameter_mm=200.0, diameter_u_mm=2.0, outline_visible_arc=0.3)
+    pm = fuse_plant([hidden, wide], fuse="front", withhold_larger_side=True)
+    assert pm.diameter_source == "side" and pm.thickness_mm == 45.0

@@ -33,7 +33,7 @@ def fuse_plant(
     views: list[ViewMeasurement], *, fuse: str = "mean", plant_id: str | None = None, occluded_gap: float = 0.15,
     min_front_arc: float = 0.5, disagree_k: float = 3.0, disagree_floor: float = 0.12,
     disagree_rule: str = "front_unless_elongated", min_front_axis_ratio: float = 0.8,
-    withhold_ambiguous: bool = False,
+    withhold_ambiguous: bool = False, withhold_larger_side: bool = False,
 ) -> PlantMeasurement:
     """Fuse the view measurements of one plant.
 
@@ -102,6 +102,13 @@ def fuse_plant(
         A diameter that would come from one view only, that view flagged ``target_ambiguous``
         (two heads about as likely to be the plant, and no second view to confirm which), is
         withheld: NaN, ``diameter_source`` ``none``, ``diameter_reason`` ``only_view_ambiguous``.
+    withhold_larger_side : bool, keyword-only
+        When the two views disagree (``views_disagree``), the plant keeps the front view's diameter
+        and the side view's diameter is the larger, the side view is taken to have measured another
+        head's width (a side view sees one width of the head, less where it is hidden) and its
+        thickness is withheld: ``thickness_mm`` and ``thickness_u_mm`` NaN, flag
+        ``thickness_withheld_side_larger``. Off by default (``benchmarks/field.md``, "A side view
+        larger than its front").
 
     Returns
     -------
@@ -164,6 +171,10 @@ def fuse_plant(
         if source == "side" and (reason in ("front_outline_hidden", "side_larger") or d_side > d_front * (
                 1.0 + occluded_gap) or "views_disagree" in extra_flags):
             extra_flags.append("front_outline_occluded")
+        if (withhold_larger_side and "views_disagree" in extra_flags and source == "front" and d_side > d_front
+                and math.isfinite(thick)):
+            thick, u_thick = float("nan"), float("nan")
+            extra_flags.append("thickness_withheld_side_larger")
     diff = d_side - d_front if (math.isfinite(d_side) and math.isfinite(d_front)) else float("nan")
     pct = 100.0 * diff / d_front if math.isfinite(diff) and d_front > 0 else float("nan")
     flags = ";".join([f"{v.view}:{f}" for v in views for f in v.flags.split(";") if f] + extra_flags)
