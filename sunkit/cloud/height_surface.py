@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sunkit.cloud.fastnp import cross3
-from sunkit.cloud.robust import robust_scale_about_zero, tukey_weights
+from sunkit.cloud.robust import robust_scale, robust_scale_about_zero, tukey_weights
 from sunkit.errors import MeasurementError
 
 __all__ = ["HeightSurface", "fit_plane", "fit_height_surface", "orient_towards_camera", "frame_from_normal"]
@@ -200,6 +200,18 @@ def _weighted_plane(p: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return c, vt[2]
 
 
+def _frame_weights(z: np.ndarray, k: float, least: int) -> np.ndarray:
+    """Weights (0 or 1) of the points that set the fit's frame: those within ``k`` robust scales of
+    the median depth (all, when ``k`` is 0, the scale is 0 or fewer than ``least`` are left)."""
+    w = np.ones(len(z))
+    if k > 0:
+        scale = robust_scale(z)
+        near = np.abs(z - np.median(z)) <= k * scale
+        if scale > 0 and np.count_nonzero(near) >= least:
+            w = near.astype(np.float64)
+    return w
+
+
 def fit_height_surface(
     points: np.ndarray,
     *,
@@ -207,6 +219,7 @@ def fit_height_surface(
     iters: int = 5,
     tukey_c: float = 4.685,
     max_points: int = 20000,
+    frame_trim_k: float = 0.0,
 ) -> HeightSurface:
     """Robust quadric (``degree=2``) or plane (``degree=1``) height field over the best-fit plane.
 
@@ -222,6 +235,13 @@ def fit_height_surface(
     iters : int, keyword-only
     tukey_c : float, keyword-only
     max_points : int, keyword-only
+    frame_trim_k : float, keyword-only
+        When > 0, the plane that sets the fit's frame (its normal, the height direction) is fitted
+        to the points whose depth (camera z) lies within ``frame_trim_k`` robust scales
+        (:func:`sunkit.cloud.robust.robust_scale`) of the median depth, when enough are left; every
+        point still enters the reweighted fit. A few points far nearer or farther than the surface
+        (a leaf or a neighbour that a mask spilled onto) then cannot turn the frame. 0 = every point
+        sets the frame.
 
     Returns
     -------
@@ -239,7 +259,7 @@ def fit_height_surface(
     if len(p) > max_points:
         p = p[:: int(np.ceil(len(p) / max_points))]
     w = np.ones(len(p))
-    c, n = _weighted_plane(p, w)
+    c, n = _weighted_plane(p, _frame_weights(p[:, 2], frame_trim_k, need * 2))
     n = orient_towards_camera(n, c)
     e1, e2 = frame_from_normal(n)
     q = p - c

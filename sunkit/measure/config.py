@@ -173,6 +173,12 @@ class MeasureConfig:
         holds points outside it to the dents' threshold, so that those protrusions do not widen
         the fit; the hull guard then takes the hull of the points on the fit. 0 (the default) =
         off; other views are never affected.
+    surface_frame_trim_k : float
+        Front views: the disc surface's fit takes its frame (the plane whose normal is the height
+        direction) from the points within this many robust scales of the median depth
+        (:func:`sunkit.cloud.height_surface.fit_height_surface`, ``frame_trim_k``), so that the few
+        pixels of a leaf or a neighbour that the mask spilled onto, far nearer or farther than the
+        disc, cannot turn the fit's frame edge-on. 0 (the default) = every point sets it.
     exclude_hidden_band_outline : bool
         Side views: the band outline points that a nearer surface borders (a leaf or a neighbour's
         petals over the rim; the test of ``exclude_hidden_outline``, the head's own disc surface
@@ -262,6 +268,7 @@ class MeasureConfig:
     min_visible_outline: float = 0.35
     ellipse_min_visible: float = 0.0
     ellipse_consensus_px: float = 0.0
+    surface_frame_trim_k: float = 0.0
     exclude_hidden_band_outline: bool = False
     depth_split_margin_mm: float = 30.0
     depth_split_jump_mm: float = 15.0
@@ -303,6 +310,10 @@ class MeasureConfig:
         for name in ("min_visible_outline", "ellipse_min_visible", "depth_split_min_share", "depth_split_open_frac"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValidationError(f"MeasureConfig.{name}: expected a fraction in [0, 1], got {getattr(self, name)}")
+        if not self.surface_frame_trim_k >= 0:
+            raise ValidationError(
+                f"MeasureConfig.surface_frame_trim_k: expected >= 0 (0 = off), got {self.surface_frame_trim_k}"
+            )
         if not self.ellipse_consensus_px >= 0:
             raise ValidationError(
                 f"MeasureConfig.ellipse_consensus_px: expected >= 0 (0 = off), got {self.ellipse_consensus_px}"

@@ -78,7 +78,8 @@ def measure_front(run: ViewWindow) -> dict:
             run.flag("mask_depth_split")
     pts, inl = run.interior_points(S, "disc_surface")
     run.n_points = len(pts)
-    surf = fit_height_surface(pts, degree=2 if cfg.surface == "quadric" else 1, iters=cfg.robust_iters)
+    surf = fit_height_surface(pts, degree=2 if cfg.surface == "quadric" else 1, iters=cfg.robust_iters,
+                              frame_trim_k=cfg.surface_frame_trim_k)
     cloud, _ = fill(S, run.intr, surf, depth_mm=run.depth, inliers=inl)
     pose = standardize_pose(cloud)
     normal = pose.normal
