@@ -39,6 +39,26 @@ def test_fit_height_surface_dome_and_ray_intersection():
         assert q[2] == pytest.approx(700.0 - 10.0 * (1 - (q[0] ** 2 + q[1] ** 2) / 80**2), abs=0.01)
 
 
+def test_fit_height_surface_frame_from_the_points_near_the_median_depth():
+    # a half disc facing the camera (its lower half hidden) and, along its lower edge, a strip of
+    # leaf 4 % of the points, 280 mm nearer: p0099 of field_tune11 in miniature
+    rng = np.random.default_rng(5)
+    r, a = 85.0 * np.sqrt(rng.uniform(0, 1, 4000)), rng.uniform(np.pi, 2 * np.pi, 4000)  # y < 0: upper half
+    disc = np.column_stack([r * np.cos(a), r * np.sin(a), 800.0 + rng.normal(0, 2.0, 4000)])
+    leaf = np.column_stack([rng.uniform(-80, 80, 170), rng.uniform(0, 6, 170), 520.0 + rng.normal(0, 3.0, 170)])
+    p = np.vstack([disc, leaf])
+    plain = fit_height_surface(p, degree=2)
+    trimmed = fit_height_surface(p, degree=2, frame_trim_k=3.0)
+    assert abs(plain.normal[2]) < 0.5  # the far strip turned the frame more than 60 degrees
+    assert trimmed.normal[2] < -0.999  # the disc's own frame, towards the camera
+    x, hit = trimmed.intersect_rays(np.array([[0.0, -0.05, 1.0]]))
+    assert hit.all() and x[0, 2] == pytest.approx(800.0, abs=1.0)
+    # without a far minority the trimmed frame is the plain one, but for the noise's own tails
+    assert np.allclose(fit_height_surface(disc, frame_trim_k=3.0).normal, fit_height_surface(disc).normal, atol=1e-3)
+    off, plain_disc = fit_height_surface(disc, frame_trim_k=0.0), fit_height_surface(disc)  # 0 = off
+    assert np.array_equal(off.normal, plain_disc.normal) and np.array_equal(off.coeffs, plain_disc.coeffs)
+
+
 def test_fit_height_surface_too_few_points_raises():
     with pytest.raises(MeasurementError, match="at least"):
         fit_height_surface(np.zeros((5, 3)))

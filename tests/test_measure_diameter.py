@@ -70,3 +70,12 @@ def test_ellipse_consensus_setting_is_checked():
     assert MeasureConfig().ellipse_consensus_px == 0.0
     with pytest.raises(ValidationError, match="ellipse_consensus_px"):
         MeasureConfig(ellipse_consensus_px=-1.0)
+
+
+def test_surface_frame_trim_setting_is_checked():
+    from sunkit.errors import ValidationError
+    from sunkit.measure import MeasureConfig
+
+    assert MeasureConfig().surface_frame_trim_k == 0.0
+    with pytest.raises(ValidationError, match="surface_frame_trim_k"):
+        MeasureConfig(surface_frame_trim_k=-1.0)
