@@ -9,7 +9,9 @@ For each mask source and (with model masks) each ``PredictConfig.target``, runs 
 DATA/samples.csv --masks M [--target T] --out DIR/M_T`` and scores ``plants.csv`` against
 ``DATA/truth.csv``: diameter MAPE and R² over the plants with a diameter, thickness MAPE over the
 plants with a thickness, their coverage (share of plants), and the plants whose diameter is off by
-more than 15 % with no flag saying why. Writes ``DIR/summary.json`` and prints a markdown table.
+more than 15 % with no flag at all (``diameter_off_15pct_unflagged``) and with no flag that concerns
+the diameter (``diameter_off_15pct_unexplained``: none of the fusion's own flags and none of the
+flags of the view the diameter came from). Writes ``DIR/summary.json`` and prints a markdown table.
 ``--config`` passes ``MeasureConfig`` settings to ``sunkit measure``; ``--samples`` measures another
 manifest of the same plants (e.g. a ``sunkit segment`` folder's ``samples.csv`` with ``--masks
 labels``: the model's predicted polygons, as ``eval_segmentation.py`` measures them).
@@ -28,6 +30,14 @@ import numpy as np
 import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def _concerns_diameter(flags: str, source: str) -> bool:
+    """Whether a plant's ``flags`` hold one that concerns its diameter: one of the fusion's own
+    (no view prefix) or one of the view the diameter came from (``diameter_source``; both views for
+    ``mean``)."""
+    views = ("front", "side") if source == "mean" else (source,)
+    return any(":" not in f or f.split(":", 1)[0] in views for f in flags.split(";") if f)
 
 
 def score(plants_csv: Path | pd.DataFrame, truth_csv: Path) -> dict:
@@ -50,6 +60,9 @@ def score(plants_csv: Path | pd.DataFrame, truth_csv: Path) -> dict:
             far = err.abs() > 0.15
             out["diameter_off_15pct"] = int(far.sum())
             out["diameter_off_15pct_unflagged"] = int((far & (flags == "")).sum())
+            sources = m.loc[ok, "diameter_source"].fillna("") if "diameter_source" in m else pd.Series("", flags.index)
+            explained = [_concerns_diameter(f, s) for f, s in zip(flags, sources, strict=True)]
+            out["diameter_off_15pct_unexplained"] = int((far & ~np.array(explained, dtype=bool)).sum())
             out["diameter_worst_pct"] = round(float(100 * err.abs().max()), 1) if ok.any() else float("nan")
     return out
 
@@ -127,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     ns.out.mkdir(parents=True, exist_ok=True)
     (ns.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     cols = ["diameter_mape", "diameter_r2", "diameter_coverage", "thickness_mape", "thickness_coverage",
-            "diameter_off_15pct", "diameter_off_15pct_unflagged", "diameter_worst_pct"]
+            "diameter_off_15pct", "diameter_off_15pct_unflagged", "diameter_off_15pct_unexplained", "diameter_worst_pct"]
     print("| run | " + " | ".join(cols) + " |")
     print("|---" * (len(cols) + 1) + "|")
     for name, s in summary.items():

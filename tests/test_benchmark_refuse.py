@@ -152,3 +152,21 @@ def test_field_aim_finds_the_neighbour_nearer_the_image_centre_and_lists_the_tai
     got = tail(tmp_path, tmp_path, views)
     assert list(got["plant_id"]) == ["p0001", "p0002"]  # -50 % and +30 %, sorted; p0003 is 0.5 % off
     assert list(got["neighbour_nearer_axis"]) == [True, False]
+
+
+def test_a_plant_far_off_is_explained_only_by_a_flag_that_concerns_its_diameter(tmp_path):
+    from eval_field import score
+
+    truth = tmp_path / "truth.csv"
+    pd.DataFrame({"plant_id": ["a", "b", "c", "d"], "diameter_mm": [200.0, 210.0, 220.0, 230.0],
+                  "thickness_mm": [30.0, 31.0, 32.0, 33.0]}).to_csv(
+        truth, index=False)
+    plants = pd.DataFrame({
+        "plant_id": ["a", "b", "c", "d"], "diameter_mm": [260.0, 270.0, 280.0, 231.0],
+        "thickness_mm": [30.0, 31.0, 32.0, 33.0],
+        "diameter_source": ["front", "front", "side", "front"],
+        # a: only the side view is flagged; b: the front is; c: the fusion is; d: within 15 %
+        "flags": ["side:axis_from_band", "front:outline_occluded", "views_disagree", ""],
+    })
+    s = score(plants, truth)
+    assert (s["diameter_off_15pct"], s["diameter_off_15pct_unflagged"], s["diameter_off_15pct_unexplained"]) == (3, 0, 1)
