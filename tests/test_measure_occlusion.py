@@ -234,3 +234,32 @@ def test_open_split_mask_removes_a_strip_and_keeps_the_disc():
     assert open_split_mask(disc | strip, 0.0) is not None and open_split_mask(disc | strip, 0.0)[170, 100]
     with pytest.raises(ValidationError, match="depth_split_open_frac"):
         MeasureConfig(depth_split_open_frac=1.5)
+
+
+def test_a_thin_spill_onto_a_nearer_leaf_is_split_off_when_its_barrier_pixels_count():
+    import cv2
+
+    from sunkit.measure.occlusion import depth_split
+
+    cap, masks = _leaf(0.4)
+    grown = cv2.dilate(masks[0].astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
+    spill = grown & ~masks[0] & (cap.depth == 400)  # 4 px onto the leaf
+    depth = cap.depth.copy()
+    rng = np.random.default_rng(0)
+    depth[spill] = rng.integers(360, 440, int(spill.sum()))  # a leaf's ragged depth: every pixel a barrier
+    m = masks.copy()
+    m[0] |= spill
+    cap = Capture(cap.color, depth, cap.intrinsics, plant_id="t", view=None)
+    share = spill.sum() / m[0].sum()
+    assert 0.03 < share < 0.1
+    z = depth.astype(float)
+    kw = dict(margin_mm=30.0, jump_mm=15.0, min_share=0.03)
+    assert depth_split(z, m[0], cap.intrinsics, **kw) is None  # non-barrier pixels only: nothing departs
+    split = depth_split(z, m[0], cap.intrinsics, count_barriers=True, **kw)
+    assert split is not None and split.removed_fraction == pytest.approx(share, abs=0.01)
+    assert not (split.mask & spill).any()
+    vm = measure_view(cap, m, view="front", config=MeasureConfig(depth_split_count_barriers=True))
+    assert vm.ok and {"mask_depth_split", "outline_occluded"} <= set(vm.flags.split(";"))
+    assert vm.diameter_mm == pytest.approx(200.0, rel=0.015)
+    with pytest.raises(ValidationError, match="depth_split_count_barriers"):
+        MeasureConfig(depth_split_count_barriers="yes")

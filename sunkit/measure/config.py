@@ -196,6 +196,11 @@ class MeasureConfig:
         Depth step between neighbouring pixels that separates two surfaces, mm.
     depth_split_min_share : float
         Smallest share of a mask that the depth split removes.
+    depth_split_count_barriers : bool
+        Whether the depth split's first check (is there enough outside the mask's depth core to
+        look at?) counts the depth pixels that are barriers (a neighbour more than
+        ``depth_split_jump_mm`` away in depth) too; a thin spill onto a nearer leaf is mostly
+        barrier. What is removed is decided as without it. Off by default.
     depth_split_open_frac : float
         After a depth split, the kept mask is opened by a disc of this radius over its equivalent
         radius, so that a strip at the disc's depth that joined the two heads (a stem) leaves the
@@ -273,6 +278,7 @@ class MeasureConfig:
     depth_split_margin_mm: float = 30.0
     depth_split_jump_mm: float = 15.0
     depth_split_min_share: float = 0.03
+    depth_split_count_barriers: bool = False
     depth_split_open_frac: float = 0.05
     band_radius_consistency: tuple[float, float] = (0.6, 1.6)
     band_radius_refit_ratio: float = 1.2
@@ -324,9 +330,9 @@ class MeasureConfig:
             )
         if not self.depth_split_jump_mm > 0:
             raise ValidationError(f"MeasureConfig.depth_split_jump_mm: expected > 0, got {self.depth_split_jump_mm}")
-        if not isinstance(self.exclude_hidden_band_outline, bool):
-            raise ValidationError("MeasureConfig.exclude_hidden_band_outline: expected true or false, "
-                                  f"got {self.exclude_hidden_band_outline!r}")
+        for name in ("exclude_hidden_band_outline", "depth_split_count_barriers"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValidationError(f"MeasureConfig.{name}: expected true or false, got {getattr(self, name)!r}")
         if not isinstance(self.exclude_hidden_outline, bool):
             raise ValidationError(
                 f"MeasureConfig.exclude_hidden_outline: expected true or false, got {self.exclude_hidden_outline!r}"

@@ -69,7 +69,7 @@ def measure_front(run: ViewWindow) -> dict:
     if cfg.depth_split_margin_mm > 0:
         split = depth_split(run.depth, S, run.intr, margin_mm=cfg.depth_split_margin_mm,
                             jump_mm=cfg.depth_split_jump_mm, min_share=cfg.depth_split_min_share,
-                            robust_iters=cfg.robust_iters)
+                            robust_iters=cfg.robust_iters, count_barriers=cfg.depth_split_count_barriers)
         if split is not None:
             # a touching neighbour at another depth: the disc is measured without it, its outline
             # from the split mask's pixel cracks (the label outline ran round both heads)

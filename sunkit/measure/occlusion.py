@@ -96,6 +96,7 @@ def depth_split(
     jump_mm: float,
     min_share: float,
     robust_iters: int = 5,
+    count_barriers: bool = False,
 ) -> DepthSplit | None:
     """Remove the part of a disc mask that lies at another depth than the disc (a merged neighbour).
 
@@ -122,6 +123,10 @@ def depth_split(
         Smallest share of the region's pixels worth removing; a smaller departure is left alone.
     robust_iters : int, keyword-only
         IRLS rounds of the core's surface fit.
+    count_barriers : bool, keyword-only
+        Count the region's barrier pixels (:func:`depth_core`) with its other depth pixels outside
+        the core when deciding whether anything departs (a thin spill onto a nearer surface is
+        mostly barrier); by default only the non-barrier ones count.
 
     Returns
     -------
@@ -133,7 +138,8 @@ def depth_split(
         return None
     core, n_cand = depth_core(depth_mm, mask, jump_mm=jump_mm)
     n_core = int(core.sum())
-    if n_cand == 0 or n_cand - n_core <= min_share * n_mask or n_core < 50:
+    n_out = (int((mask & valid_depth(depth_mm)).sum()) if count_barriers else n_cand) - n_core
+    if n_cand == 0 or n_out <= min_share * n_mask or n_core < 50:
         return None
     try:
         surf = fit_height_surface(back_project(depth_mm, core, intrinsics), degree=2, iters=robust_iters,
