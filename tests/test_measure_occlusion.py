@@ -258,8 +258,10 @@ def test_a_thin_spill_onto_a_nearer_leaf_is_split_off_when_its_barrier_pixels_co
     split = depth_split(z, m[0], cap.intrinsics, count_barriers=True, **kw)
     assert split is not None and split.removed_fraction == pytest.approx(share, abs=0.01)
     assert not (split.mask & spill).any()
-    vm = measure_view(cap, m, view="front", config=MeasureConfig(depth_split_count_barriers=True))
+    vm = measure_view(cap, m, view="front")  # the default counts them
     assert vm.ok and {"mask_depth_split", "outline_occluded"} <= set(vm.flags.split(";"))
     assert vm.diameter_mm == pytest.approx(200.0, rel=0.015)
+    old = measure_view(cap, m, view="front", config=MeasureConfig(depth_split_count_barriers=False))
+    assert "mask_depth_split" not in old.flags.split(";")
     with pytest.raises(ValidationError, match="depth_split_count_barriers"):
         MeasureConfig(depth_split_count_barriers="yes")

@@ -200,7 +200,10 @@ class MeasureConfig:
         Whether the depth split's first check (is there enough outside the mask's depth core to
         look at?) counts the depth pixels that are barriers (a neighbour more than
         ``depth_split_jump_mm`` away in depth) too; a thin spill onto a nearer leaf is mostly
-        barrier. What is removed is decided as without it. Off by default.
+        barrier. What is removed is decided as without it. On by default: on 800 new tuning
+        plants it moved one front view's diameter (+9.2 to +0.2 %) and nothing else, on 960 others
+        three, all for the better (``benchmarks/field.md``, "The depth split's count of what
+        departs").
     depth_split_open_frac : float
         After a depth split, the kept mask is opened by a disc of this radius over its equivalent
         radius, so that a strip at the disc's depth that joined the two heads (a stem) leaves the
@@ -278,7 +281,7 @@ class MeasureConfig:
     depth_split_margin_mm: float = 30.0
     depth_split_jump_mm: float = 15.0
     depth_split_min_share: float = 0.03
-    depth_split_count_barriers: bool = False
+    depth_split_count_barriers: bool = True
     depth_split_open_frac: float = 0.05
     band_radius_consistency: tuple[float, float] = (0.6, 1.6)
     band_radius_refit_ratio: float = 1.2
