@@ -101,7 +101,8 @@ def depth_split(
     """Remove the part of a disc mask that lies at another depth than the disc (a merged neighbour).
 
     The region's core (:func:`depth_core`) holds the target's disc when the region is one surface
-    (nothing to do when it holds all but ``min_share`` of the region's non-barrier depth pixels).
+    (nothing to do when it holds all but ``min_share`` of the region's non-barrier depth pixels, or
+    with ``count_barriers`` of all its depth pixels).
     Otherwise a robust quadric is fitted to the core's points; every depth pixel of the region more
     than ``margin_mm`` from it along its line of sight (or whose ray misses it) departs; the
     departing pixels, opened by a 3 x 3 square against isolated noise, are removed, with the pieces
