@@ -76,8 +76,13 @@ def test_import_realsense_spreads_frames_evenly(tmp_path):
                               view="front", frames=3)
     n = result.available
     assert 25 <= n <= 30
-    paired = list(range(30 - n, 30))  # the framesets with colour and depth: the last n frame numbers
-    assert result.frames == tuple(paired[math.floor((i + 0.5) * n / 3)] for i in range(3))
+    # the framesets with colour and depth: n of the 30 frame numbers, which ones the playback's
+    # pairing decides (mostly the last n, sometimes with a gap); each pick is the middle of its third
+    # of them, so within 30 - n numbers of where it would be were they the last n
+    paired = list(range(30 - n, 30))
+    expected = [paired[math.floor((i + 0.5) * n / 3)] for i in range(3)]
+    assert len(result.frames) == 3 and list(result.frames) == sorted(set(result.frames))
+    assert all(abs(f - e) <= 30 - n for f, e in zip(result.frames, expected, strict=True)), (result.frames, expected)
 
 
 def test_import_realsense_takes_all_frames_of_a_short_recording(tmp_path):
