@@ -139,7 +139,8 @@ def depth_split(
         return None
     core, n_cand = depth_core(depth_mm, mask, jump_mm=jump_mm)
     n_core = int(core.sum())
-    n_out = (int((mask & valid_depth(depth_mm)).sum()) if count_barriers else n_cand) - n_core
+    ok = mask & valid_depth(depth_mm)
+    n_out = (int(ok.sum()) if count_barriers else n_cand) - n_core
     if n_cand == 0 or n_out <= min_share * n_mask or n_core < 50:
         return None
     try:
@@ -147,7 +148,6 @@ def depth_split(
                                   max_points=6000)
     except MeasurementError:
         return None
-    ok = mask & valid_depth(depth_mm)
     ys, xs = np.nonzero(ok)
     pts, hit = surf.intersect_rays(pixel_rays(np.column_stack([xs, ys]).astype(np.float64), intrinsics))
     away = ~hit | (np.abs(depth_mm[ys, xs] - pts[:, 2]) > margin_mm)
