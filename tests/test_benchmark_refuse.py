@@ -170,3 +170,32 @@ def test_a_plant_far_off_is_explained_only_by_a_flag_that_concerns_its_diameter(
     })
     s = score(plants, truth)
     assert (s["diameter_off_15pct"], s["diameter_off_15pct_unflagged"], s["diameter_off_15pct_unexplained"]) == (3, 0, 1)
+
+
+def test_compare_field_counts_the_fronts_that_moved_and_pools_the_sets(tmp_path):
+    from compare_field import fronts_moved, main
+
+    views = pd.DataFrame({"plant_id": ["a", "a", "b", "c", "d"], "view": ["front", "side", "front", "front", "front"],
+                          "diameter_mm": [100.0, 50.0, 200.0, 150.0, float("nan")]})
+    cand = views.copy()
+    cand.loc[1, "diameter_mm"] = 10.0  # a side view: not counted
+    cand.loc[2, "diameter_mm"] = 201.9  # 0.95 %: not moved
+    assert fronts_moved(views, cand) == 0
+    cand.loc[3, "diameter_mm"] = 152.0  # 1.3 %
+    cand.loc[4, "diameter_mm"] = 90.0  # measured in one run only
+    assert fronts_moved(views, cand) == 2
+
+    data = generate_dataset(tmp_path / "d", n_plants=2, seed=8, image_scale=0.5, progress=False).parent
+    for run in ("base", "cand"):  # the same measurement twice: nothing moves
+        for sub in ("model_central", "labels"):
+            run_measure(data / "samples.csv", tmp_path / run / sub, masks="labels", progress=False)
+    out = tmp_path / "table.md"
+    assert main(["--base", str(tmp_path / "base"), str(tmp_path / "base"), "--cand", str(tmp_path / "cand"),
+                 str(tmp_path / "cand"), "--data", str(data), str(data), "--name", "X", "--out", str(out)]) == 0
+    rows = [r for r in out.read_text().splitlines() if r.startswith("| ")][1:]
+    assert len(rows) == 2 * 2 + 2 and rows[-2].startswith("| pooled, 4 | model_central")
+    for r in rows:
+        cells = [c.strip() for c in r.strip("|").split("|")]
+        assert cells[-1] == "0"
+        a, b = cells[2].split(" / ")
+        assert a == b

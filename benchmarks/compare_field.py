@@ -1,0 +1,90 @@
+"""Two ``eval_field.py`` runs of the same sets side by side: a candidate against the defaults.
+
+Usage::
+
+    .venv/bin/python benchmarks/compare_field.py --base BASE_DIR ... --cand CAND_DIR ... --data DATA ...
+        [--name D3] [--out TABLE.md]
+
+Each ``BASE_DIR`` / ``CAND_DIR`` is an ``eval_field.py --out`` folder of the set ``DATA`` at the same
+position (its ``model_central`` and ``labels`` runs). For every set and mask source the table gives
+:func:`eval_field.score` of both runs (``base / cand``) and the number of front views whose
+diameter moved by more than 1 % (``views.csv``: a measured diameter that changed, or one measured in
+only one of the two runs); the last rows pool the sets per mask source
+(:func:`eval_field.score_pooled`). The candidate rules of ``benchmarks/field.md`` read their
+conditions off this table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from eval_field import score, score_pooled  # noqa: E402
+
+KEYS = ("diameter_mape", "diameter_r2", "diameter_off_15pct", "diameter_off_15pct_unexplained", "diameter_worst_pct",
+        "thickness_mape", "thickness_coverage")
+RUNS = ("model_central", "labels")
+
+
+def fronts_moved(base_views: pd.DataFrame, cand_views: pd.DataFrame, *, rel: float = 0.01) -> int:
+    """Front views (matched by plant) whose diameter differs by more than ``rel`` between two runs,
+    or is measured in one run only."""
+    b = base_views[base_views["view"] == "front"].set_index("plant_id")["diameter_mm"]
+    c = cand_views[cand_views["view"] == "front"].set_index("plant_id")["diameter_mm"]
+    both = pd.concat([b.rename("b"), c.rename("c")], axis=1)
+    n = 0
+    for x, y in zip(both["b"], both["c"], strict=True):
+        fx, fy = math.isfinite(x), math.isfinite(y)
+        n += (fx != fy) or (fx and fy and abs(y - x) > rel * abs(x))
+    return int(n)
+
+
+def _read(run: Path, name: str) -> pd.DataFrame:
+    path = run / name
+    if not path.is_file():
+        raise SystemExit(f"compare_field: {path} is missing (an eval_field.py --out folder has model_central/ and labels/)")
+    return pd.read_csv(path, dtype={"plant_id": str})
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--base", nargs="+", type=Path, required=True)
+    ap.add_argument("--cand", nargs="+", type=Path, required=True)
+    ap.add_argument("--data", nargs="+", type=Path, required=True)
+    ap.add_argument("--name", default="cand")
+    ap.add_argument("--out", type=Path, default=None)
+    ns = ap.parse_args(argv)
+    if not len(ns.base) == len(ns.cand) == len(ns.data):
+        ap.error("give as many --base, --cand and --data folders")
+    head = ["set", "masks", *[f"{k}: base / {ns.name}" for k in KEYS], "fronts moved > 1 %"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    pooled: dict[str, tuple[list, list, int]] = {r: ([], [], 0) for r in RUNS}
+    for base, cand, data in zip(ns.base, ns.cand, ns.data, strict=True):
+        truth = data / "truth.csv"
+        for r in RUNS:
+            bp, cp = _read(base / r, "plants.csv"), _read(cand / r, "plants.csv")
+            moved = fronts_moved(_read(base / r, "views.csv"), _read(cand / r, "views.csv"))
+            sb, sc = score(bp, truth), score(cp, truth)
+            lines.append("| " + " | ".join([data.name, r, *[f"{sb[k]} / {sc[k]}" for k in KEYS], str(moved)]) + " |")
+            bl, cl, m = pooled[r]
+            pooled[r] = (bl + [(bp, truth)], cl + [(cp, truth)], m + moved)
+    for r, (bl, cl, moved) in pooled.items():
+        sb, sc = score_pooled(bl), score_pooled(cl)
+        lines.append("| " + " | ".join([f"pooled, {sb['plants']}", r, *[f"{sb[k]} / {sc[k]}" for k in KEYS],
+                                        str(moved)]) + " |")
+    text = "\n".join(lines) + "\n"
+    if ns.out is not None:
+        ns.out.parent.mkdir(parents=True, exist_ok=True)
+        ns.out.write_text(text)
+    print(text, end="")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
