@@ -265,3 +265,17 @@ def test_a_thin_spill_onto_a_nearer_leaf_is_split_off_when_its_barrier_pixels_co
     assert "mask_depth_split" not in old.flags.split(";")
     with pytest.raises(ValidationError, match="depth_split_count_barriers"):
         MeasureConfig(depth_split_count_barriers="yes")
+
+
+def test_a_spill_under_3_percent_onto_a_head_behind_is_split_off():
+    # a model's front mask that runs 2 % onto a neighbour's disc behind the target: its outline
+    # points are placed on the disc's surface at the spill's image positions and widen the ellipse
+    cap, masks, share = _neighbour(800, dx=54, r_px=8)
+    assert 0.01 < share < 0.03
+    vm = measure_view(cap, masks, view="front")
+    assert vm.ok and "mask_depth_split" in vm.flags.split(";")
+    assert vm.mask_split_fraction == pytest.approx(share, abs=0.005)
+    assert vm.diameter_mm == pytest.approx(200.0, rel=0.01)
+    old = measure_view(cap, masks, view="front", config=MeasureConfig(depth_split_min_share=0.03))
+    assert "mask_depth_split" not in old.flags.split(";")
+    assert old.diameter_mm > 210.0

@@ -72,5 +72,10 @@ def test_measure_view_drops_a_stray_fragment_on_the_background():
         vm = measure_view(bad_cap, bad_masks, view="front", polygons=polys)
         assert "stray_fragments_dropped" in vm.flags
         assert vm.diameter_mm == pytest.approx(measure_view(cap, masks, view="front", polygons=ref).diameter_mm, rel=1e-6)
-    kept = measure_view(bad_cap, bad_masks, view="front", config=MeasureConfig(stray_margin=0))
-    assert kept.diameter_mm > 1.2 * clean.diameter_mm  # what the blob does when it is kept
+    # what the blob does when it is kept: neither the fragment test nor the depth split removes it
+    kept = measure_view(bad_cap, bad_masks, view="front", config=MeasureConfig(stray_margin=0, depth_split_margin_mm=0))
+    assert kept.diameter_mm > 1.2 * clean.diameter_mm
+    # without the fragment test, the depth split removes it (2.8 % of the mask: more than its 1 %)
+    split = measure_view(bad_cap, bad_masks, view="front", config=MeasureConfig(stray_margin=0))
+    assert "mask_depth_split" in split.flags
+    assert split.diameter_mm == pytest.approx(clean.diameter_mm, rel=1e-3)

@@ -195,7 +195,11 @@ class MeasureConfig:
     depth_split_jump_mm : float
         Depth step between neighbouring pixels that separates two surfaces, mm.
     depth_split_min_share : float
-        Smallest share of a mask that the depth split removes.
+        Smallest share of a mask that the depth split removes. 0.01: a model's front mask that ran
+        1-3 % onto a head behind the target read up to 21 % large, because its outline points are
+        placed on the disc's fitted surface at the spill's image positions; on 640 new tuning plants
+        0.01 against the earlier 0.03 moved eight fronts, seven for the better (``benchmarks/field.md``,
+        "A spill onto a head behind, under 3 % of the mask").
     depth_split_count_barriers : bool
         Whether the depth split's first check (is there enough outside the mask's depth core to
         look at?) counts the depth pixels that are barriers (a neighbour more than
@@ -280,7 +284,7 @@ class MeasureConfig:
     exclude_hidden_band_outline: bool = False
     depth_split_margin_mm: float = 30.0
     depth_split_jump_mm: float = 15.0
-    depth_split_min_share: float = 0.03
+    depth_split_min_share: float = 0.01
     depth_split_count_barriers: bool = True
     depth_split_open_frac: float = 0.05
     band_radius_consistency: tuple[float, float] = (0.6, 1.6)
