@@ -3,10 +3,10 @@
 Usage::
 
     .venv/bin/python benchmarks/compare_field.py --base BASE_DIR ... --cand CAND_DIR ... --data DATA ...
-        [--name D3] [--out TABLE.md]
+        [--name D3] [--runs model_central labels] [--out TABLE.md]
 
 Each ``BASE_DIR`` / ``CAND_DIR`` is an ``eval_field.py --out`` folder of the set ``DATA`` at the same
-position (its ``model_central`` and ``labels`` runs). For every set and mask source the table gives
+position (its ``model_central`` and ``labels`` runs, or those ``--runs`` names). For every set and mask source the table gives
 :func:`eval_field.score` of both runs (``base / cand``) and the number of front views whose
 diameter moved by more than 1 % (``views.csv``: a measured diameter that changed, or one measured in
 only one of the two runs); the last rows pool the sets per mask source
@@ -58,16 +58,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cand", nargs="+", type=Path, required=True)
     ap.add_argument("--data", nargs="+", type=Path, required=True)
     ap.add_argument("--name", default="cand")
+    ap.add_argument("--runs", nargs="+", default=list(RUNS), help="the eval_field.py runs to compare")
     ap.add_argument("--out", type=Path, default=None)
     ns = ap.parse_args(argv)
     if not len(ns.base) == len(ns.cand) == len(ns.data):
         ap.error("give as many --base, --cand and --data folders")
     head = ["set", "masks", *[f"{k}: base / {ns.name}" for k in KEYS], "fronts moved > 1 %"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    pooled: dict[str, tuple[list, list, int]] = {r: ([], [], 0) for r in RUNS}
+    pooled: dict[str, tuple[list, list, int]] = {r: ([], [], 0) for r in ns.runs}
     for base, cand, data in zip(ns.base, ns.cand, ns.data, strict=True):
         truth = data / "truth.csv"
-        for r in RUNS:
+        for r in ns.runs:
             bp, cp = _read(base / r, "plants.csv"), _read(cand / r, "plants.csv")
             moved = fronts_moved(_read(base / r, "views.csv"), _read(cand / r, "views.csv"))
             sb, sc = score(bp, truth), score(cp, truth)

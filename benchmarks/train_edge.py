@@ -5,7 +5,8 @@ Usage::
     .venv/bin/python benchmarks/train_edge.py --out runs/edge_gpu [--device cuda] [--crops 100000]
         [--render-workers 16] [--loader-workers 8] [--batch 64] [--imgsz 320] [--epochs 60]
         [--max-batches 250] [--lr0 0.001] [--seed 5000] [--init sunkit/weights/mbla-yolo.pt | none]
-        [--model-scale n|s|m]
+        [--model-scale n|s|m] [--time-budget-min 4] [--score-plants 120 [--score-seed 777]
+        [--score-baseline]]
 
 Steps, each skipped when its output exists (a killed run goes on where it stopped):
 
@@ -15,7 +16,19 @@ Steps, each skipped when its output exists (a killed run goes on where it stoppe
    on ``--device`` (``cuda`` uses mixed precision, ``TrainConfig.amp``) with ``--loader-workers``
    data-loading processes, resumed from ``OUT/train/last.pt``;
 3. the export ``OUT/edge.pt`` (the last epoch's EMA weights) for ``PredictConfig.edge_weights`` /
-   ``sunkit segment --edge-weights``.
+   ``sunkit segment --edge-weights``;
+4. with ``--score-plants N``: ``N`` held-out plants of seed ``--score-seed`` rendered by the same
+   workers into ``OUT/score_sSEED`` (seed 777 and 120 plants give the bytes of the learning curve's
+   ``data/lc_eval/tune_s777``), and ``edge_learning_curve.py eval`` of the new model on their side
+   views into ``OUT/score_new``; ``--score-baseline`` also scores the shipped edge model there, in
+   the same run (``OUT/score_shipped``). The summaries join ``OUT/train_edge.json``.
+
+``--time-budget-min`` fixes the epoch count after the first epoch so that training fits that many
+minutes (``TrainConfig.time_budget_min``; the learning-rate schedule is stretched to the count it
+fixes). A lent accelerator gives one command at most 10 minutes and a session 15 in all, start-up
+included: a run that fits renders about 8,000 crops with 15 workers (about 4 crops/s a core), trains
+for 4 minutes and scores 120 plants (``benchmarks/segmentation.md``, "The accelerator run, within a
+lent machine's limits").
 
 ``--model-scale s --init none`` trains a wider edge model from scratch (no wider weights exist to
 start from): the capacity axis that one CPU core cannot reach (``benchmarks/segmentation.md``,
@@ -56,7 +69,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--model-scale", default=None, choices=["n", "s", "m"],
                    help="the model's width and depth (default: the recipe's, n)")
     p.add_argument("--recipe", type=Path, default=ROOT / "benchmarks" / "recipes" / "edge.learning_curve.train.yaml")
+    p.add_argument("--time-budget-min", type=float, default=None,
+                   help="fit the epoch count to this many minutes of training after the first epoch")
+    p.add_argument("--score-plants", type=int, default=0, help="held-out plants to render and score on (0 = none)")
+    p.add_argument("--score-seed", type=int, default=777)
+    p.add_argument("--score-baseline", action="store_true", help="also score the shipped edge model")
     ns = p.parse_args(argv)
+    if ns.time_budget_min is not None and not ns.time_budget_min > 0:
+        p.error(f"--time-budget-min must be > 0, got {ns.time_budget_min}")
+    if ns.score_plants < 0:
+        p.error(f"--score-plants must be >= 0, got {ns.score_plants}")
 
     from sunkit.seg.train import train
     from sunkit.seg.train_config import TrainConfig
@@ -76,16 +98,45 @@ def main(argv: list[str] | None = None) -> int:
             data=str(csv), out=str(run), device=ns.device, amp=ns.device.startswith("cuda"),
             workers=ns.loader_workers, threads=ns.threads, batch=ns.batch, nbs=ns.batch, imgsz=ns.imgsz,
             epochs=ns.epochs, max_batches=ns.max_batches, lr0=ns.lr0, resume=(run / "last.pt").is_file(),
-            **_start(ns.init, ns.model_scale),
+            time_budget_min=ns.time_budget_min, **_start(ns.init, ns.model_scale),
         )
         t = time.perf_counter()
         train(cfg)
         times["train_s"] = round(time.perf_counter() - t, 1)
         export_weights(run / "last.pt", weights, max_mb=64.0)  # an s-scale export is about 20 MiB
-    summary = {"weights": str(weights), "crops": ns.crops, "device": ns.device, **times}
+    scores = _score(ns, out, weights, times) if ns.score_plants else {}
+    summary = {"weights": str(weights), "crops": ns.crops, "device": ns.device, **times, **scores}
     (out / "train_edge.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary))
     return 0
+
+
+def _score(ns: argparse.Namespace, out: Path, weights: Path, times: dict) -> dict:
+    """Render the held-out plants (once) and score the new edge model (and the shipped one) on their
+    side views; ``times`` gets the seconds each step took. Returns ``{"score_new": summary, ...}``."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from edge_learning_curve import _eval
+
+    from sunkit.seg.weights import DEFAULT_EDGE_WEIGHTS
+    from sunkit.synth import generate_dataset
+
+    data = out / f"score_s{ns.score_seed}"
+    t = time.perf_counter()
+    if not (data / "truth.csv").is_file():
+        generate_dataset(data, n_plants=ns.score_plants, seed=ns.score_seed, progress=False,
+                         workers=max(1, ns.render_workers))
+    times["score_render_s"] = round(time.perf_counter() - t, 1)
+    models = {"new": weights, **({"shipped": Path(DEFAULT_EDGE_WEIGHTS)} if ns.score_baseline else {})}
+    scores = {}
+    for name, pt in models.items():
+        done = out / f"score_{name}" / "summary.json"
+        if done.is_file():  # a run that is called again reads its scores back
+            scores[f"score_{name}"] = json.loads(done.read_text())
+            continue
+        t = time.perf_counter()
+        scores[f"score_{name}"] = _eval(data, out / f"score_{name}", pt, ns.threads, None)
+        times[f"score_{name}_s"] = round(time.perf_counter() - t, 1)
+    return scores
 
 
 def _start(init: str, scale: str | None) -> dict:
