@@ -23,12 +23,16 @@ Steps, each skipped when its output exists (a killed run goes on where it stoppe
    views into ``OUT/score_new``; ``--score-baseline`` also scores the shipped edge model there, in
    the same run (``OUT/score_shipped``). The summaries join ``OUT/train_edge.json``.
 
-``--time-budget-min`` fixes the epoch count after the first epoch so that training fits that many
-minutes (``TrainConfig.time_budget_min``; the learning-rate schedule is stretched to the count it
-fixes). A lent accelerator gives one command at most 10 minutes and a session 15 in all, start-up
-included: a run that fits renders about 8,000 crops with 15 workers (about 4 crops/s a core), trains
-for 4 minutes and scores 120 plants (``benchmarks/segmentation.md``, "The accelerator run, within a
-lent machine's limits").
+``--data CSV`` skips step 1 and trains on a crop set made elsewhere. ``--time-budget-min`` fixes the
+epoch count after the first epoch so that training fits that many minutes
+(``TrainConfig.time_budget_min``; the learning-rate schedule is stretched to the count it fixes).
+
+A GPU machine with PyTorch but without open3d (a stock CUDA container) renders nothing: steps 1 and
+4 need open3d's ray caster. There the crops come packed from a machine that has it
+(``benchmarks/pack_crops.py``: small enough to travel with the repository), the run is ``--data
+PACK/samples.csv --time-budget-min M``, and the weights are scored where the environment is whole
+(``benchmarks/segmentation.md``, "The accelerator run on a machine without open3d"). On a machine
+with the whole environment the script does every step itself.
 
 ``--model-scale s --init none`` trains a wider edge model from scratch (no wider weights exist to
 start from): the capacity axis that one CPU core cannot reach (``benchmarks/segmentation.md``,
@@ -45,6 +49,8 @@ import json
 import sys
 import time
 from pathlib import Path
+
+import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -69,6 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--model-scale", default=None, choices=["n", "s", "m"],
                    help="the model's width and depth (default: the recipe's, n)")
     p.add_argument("--recipe", type=Path, default=ROOT / "benchmarks" / "recipes" / "edge.learning_curve.train.yaml")
+    p.add_argument("--data", type=Path, default=None,
+                   help="train on this crop set's samples.csv (e.g. a benchmarks/pack_crops.py pack) instead of rendering")
     p.add_argument("--time-budget-min", type=float, default=None,
                    help="fit the epoch count to this many minutes of training after the first epoch")
     p.add_argument("--score-plants", type=int, default=0, help="held-out plants to render and score on (0 = none)")
@@ -83,14 +91,20 @@ def main(argv: list[str] | None = None) -> int:
     from sunkit.seg.train import train
     from sunkit.seg.train_config import TrainConfig
     from sunkit.seg.weights import export_weights
-    from sunkit.synth.crops import CropSpec, write_crop_set
 
     out = ns.out
     times = {}
-    t = time.perf_counter()
-    csv = write_crop_set(out / "crops", ns.crops, CropSpec(seed=ns.seed, thick_keep=ns.thick_keep),
-                         workers=ns.render_workers, progress=False)
-    times["render_s"] = round(time.perf_counter() - t, 1)
+    if ns.data is not None:  # a crop set made elsewhere (a machine without open3d renders none)
+        if not ns.data.is_file():
+            p.error(f"--data {ns.data}: no such manifest")
+        csv = ns.data
+    else:
+        from sunkit.synth.crops import CropSpec, write_crop_set  # the renderer needs open3d
+
+        t = time.perf_counter()
+        csv = write_crop_set(out / "crops", ns.crops, CropSpec(seed=ns.seed, thick_keep=ns.thick_keep),
+                             workers=ns.render_workers, progress=False)
+        times["render_s"] = round(time.perf_counter() - t, 1)
     run = out / "train"
     weights = out / "edge.pt"
     if not weights.is_file():
@@ -105,7 +119,8 @@ def main(argv: list[str] | None = None) -> int:
         times["train_s"] = round(time.perf_counter() - t, 1)
         export_weights(run / "last.pt", weights, max_mb=64.0)  # an s-scale export is about 20 MiB
     scores = _score(ns, out, weights, times) if ns.score_plants else {}
-    summary = {"weights": str(weights), "crops": ns.crops, "device": ns.device, **times, **scores}
+    crops = ns.crops if ns.data is None else len(pd.read_csv(csv))
+    summary = {"weights": str(weights), "crops": crops, "device": ns.device, **times, **scores}
     (out / "train_edge.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary))
     return 0
