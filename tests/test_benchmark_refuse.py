@@ -1,11 +1,13 @@
 """benchmarks/refuse.py and crop_mix.py, the decision tools of the fusion and training-mix studies."""
 
+import json
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from sunkit.batch import run_measure
 from sunkit.synth import generate_dataset
@@ -199,3 +201,17 @@ def test_compare_field_counts_the_fronts_that_moved_and_pools_the_sets(tmp_path)
         assert cells[-1] == "0"
         a, b = cells[2].split(" / ")
         assert a == b
+
+
+def test_val_crops_scores_an_edge_model_on_every_row_of_a_crop_set(tmp_path):
+    from val_crops import main
+
+    from sunkit.seg.weights import DEFAULT_EDGE_WEIGHTS
+    from sunkit.synth.crops import CropSpec, write_crop_set
+
+    csv = write_crop_set(tmp_path / "crops", 2, CropSpec(seed=4), progress=False)
+    assert main([str(csv), str(DEFAULT_EDGE_WEIGHTS), "--imgsz", "160", "--out", str(tmp_path / "v.json")]) == 0
+    res = json.loads((tmp_path / "v.json").read_text())[str(DEFAULT_EDGE_WEIGHTS)]
+    assert res["n_images"] == 2 and 0.0 <= res["mask_map"] <= res["mask_map50"] <= 1.0
+    with pytest.raises(SystemExit):
+        main([str(csv), str(tmp_path / "missing.pt")])
