@@ -3,7 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/bench_throughput.py data/benchmark/samples.csv [--captures 60]
-        [--workers 2] [--out benchmarks/results/throughput.json]
+        [--workers 2] [--config YAML] [--out benchmarks/results/throughput.json]
 
 Three measurements in one run, on the first ``--captures`` rows of the manifest (repeated when the
 manifest is shorter):
@@ -73,14 +73,14 @@ finally:
 """
 
 
-def _sunkit_run(manifest: Path, out: Path, workers: int) -> tuple[float, float]:
+def _sunkit_run(manifest: Path, out: Path, workers: int, config: Path | None = None) -> tuple[float, float]:
     """Wall seconds and peak RSS (MB; of the process, or of its largest Dask worker) of
-    ``sunkit measure --masks model`` in a fresh process."""
+    ``sunkit measure --masks model [--config CONFIG]`` in a fresh process."""
     env = dict(os.environ, OMP_NUM_THREADS="1" if workers > 1 else os.environ.get("OMP_NUM_THREADS", ""))
     env = {k: v for k, v in env.items() if v != ""}
     rss_file = out.with_suffix(".rss")
     cmd = [sys.executable, "-c", _WRAP, str(rss_file), "measure", str(manifest), "--out", str(out), "--masks", "model",
-           "--workers", str(workers), "--quiet", "--no-report"]
+           "--workers", str(workers), "--quiet", "--no-report", *(["--config", str(config)] if config else [])]
     t = time.perf_counter()
     subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL)
     return time.perf_counter() - t, float(rss_file.read_text())
@@ -177,6 +177,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--split-captures", type=int, default=20, help="captures of the per-stage split")
     p.add_argument("--skip", nargs="*", default=[], choices=["sunkit", "split", "plain"])
     p.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "throughput.json")
+    p.add_argument("--config", type=Path, default=None, help="MeasureConfig settings for the end-to-end runs")
     ns = p.parse_args(argv)
     result: dict = {"command": " ".join(["python", "benchmarks/bench_throughput.py",
                                          *(argv if argv is not None else sys.argv[1:])]),
@@ -187,9 +188,9 @@ def main(argv: list[str] | None = None) -> int:
         full = _manifest(ns.samples, ns.captures, tmp / "full.csv")
         split = _manifest(ns.samples, ns.split_captures, tmp / "split.csv")
         if "sunkit" not in ns.skip:
-            _sunkit_run(half, tmp / "warm", ns.workers)  # the ONNX export cache and the page cache, once
-            t_half, rss_half = _sunkit_run(half, tmp / "run_half", ns.workers)
-            t_full, rss_full = _sunkit_run(full, tmp / "run_full", ns.workers)
+            _sunkit_run(half, tmp / "warm", ns.workers, ns.config)  # the ONNX export cache and the page cache, once
+            t_half, rss_half = _sunkit_run(half, tmp / "run_half", ns.workers, ns.config)
+            t_full, rss_full = _sunkit_run(full, tmp / "run_full", ns.workers, ns.config)
             n_half, n_full = ns.captures // 2, ns.captures
             per = (t_full - t_half) / (n_full - n_half)
             result["sunkit"] = {"workers": ns.workers, "wall_s": {str(n_half): round(t_half, 2), str(n_full): round(t_full, 2)},
