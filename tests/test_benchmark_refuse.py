@@ -1,4 +1,4 @@
-"""benchmarks/refuse.py and crop_mix.py, the decision tools of the fusion and training-mix studies."""
+"""The decision tools of the studies: refuse.py, crop_mix.py, pool_field.py, compare_field.py and val_crops.py."""
 
 import json
 import subprocess
