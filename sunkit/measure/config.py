@@ -196,10 +196,11 @@ class MeasureConfig:
         Depth step between neighbouring pixels that separates two surfaces, mm.
     depth_split_min_share : float
         Smallest share of a mask that the depth split removes. 0.01: a model's front mask that ran
-        1-3 % onto a head behind the target read up to 21 % large, because its outline points are
-        placed on the disc's fitted surface at the spill's image positions; on 640 new tuning plants
-        0.01 against the earlier 0.03 moved eight fronts, seven for the better (``benchmarks/field.md``,
-        "A spill onto a head behind, under 3 % of the mask").
+        1-3 % onto a head behind the target read up to 21 % large on the sets that judged it (67 %
+        on one where it was found), because its outline points are placed on the disc's fitted
+        surface at the spill's image positions; on 640 new tuning plants 0.01 against the earlier
+        0.03 moved eight fronts, seven for the better (``benchmarks/field.md``, "A spill onto a head
+        behind, under 3 % of the mask").
     depth_split_count_barriers : bool
         Whether the depth split's first check (is there enough outside the mask's depth core to
         look at?) counts the depth pixels that are barriers (a neighbour more than
