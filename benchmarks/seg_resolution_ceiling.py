@@ -3,6 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/seg_resolution_ceiling.py DATA_DIR [--imgsz 320 640 960] [--out DIR] [--limit N]
+        [--zoom | --zoom-only] [--hard]
 
 For every capture a stand-in model outputs the ground truth as well as a YOLO-seg head can represent
 it: one detection per class with the exact box, and prototype logits equal to the per-cell coverage
@@ -11,6 +12,11 @@ pipeline then runs unchanged (NMS, exact bilinear resampling to the original res
 threshold, polygons, ``sunkit segment`` files), followed by ``measure --masks labels`` and the
 evaluation against ``truth.csv``. The result is the floor on the end-to-end error that comes from the
 mask resolution at each input size, beside the error of measuring from the GT labels themselves.
+
+With ``--hard`` each size also gets a stand-in whose logits are the hard target the trainer fits
+(a cell is the instance's when at least half of it is covered, :func:`sunkit.seg.augment.format_targets`):
+the floor of a model that fits its training target exactly. ``--zoom-only`` runs the two-pass
+predictor alone.
 """
 
 from __future__ import annotations
@@ -49,9 +55,10 @@ from sunkit.seg.predict_config import PredictConfig  # noqa: E402
 class GroundTruthModel(nn.Module):
     """Eval-mode stand-in returning the GT of the image set by :meth:`set_target` (see module docstring)."""
 
-    def __init__(self, imgsz: int):
+    def __init__(self, imgsz: int, hard: bool = False):
         super().__init__()
         self.imgsz = imgsz
+        self.hard = hard
         self.dummy = nn.Parameter(torch.zeros(1))
         self.target = None
 
@@ -68,6 +75,8 @@ class GroundTruthModel(nn.Module):
             polys = [i.polygon * [w0 * ratio[0], h0 * ratio[1]] + [left, top] for i in frags]
             m = rasterize_polygons(polys, h, w)
             cover = F.avg_pool2d(torch.from_numpy(m).float()[None, None], 4)[0, 0]
+            if self.hard:  # the training target: a cell is the instance's when half of it is covered
+                cover = (cover >= 0.5).float()
             proto[0, cls] = 10 * (cover - 0.5)
             pts = np.concatenate(polys)
             (x1, y1), (x2, y2) = pts.min(0), pts.max(0)
@@ -87,8 +96,8 @@ class GroundTruthPredictor(Predictor):
     With ``zoom`` the second pass sees the crop's GT: the polygons mapped into the crop that
     :meth:`Predictor.zoom_window` chose from the first pass."""
 
-    def __init__(self, samples_csv: Path, imgsz: int, zoom: bool = False):
-        super().__init__(GroundTruthModel(imgsz), PredictConfig(imgsz=imgsz, zoom=zoom, flip_tta=False, mask_threshold=0.5,
+    def __init__(self, samples_csv: Path, imgsz: int, zoom: bool = False, hard: bool = False):
+        super().__init__(GroundTruthModel(imgsz, hard), PredictConfig(imgsz=imgsz, zoom=zoom, flip_tta=False, mask_threshold=0.5,
                                                                 refiner=None, edge_weights=None))
         self.lookup = {}
         for r in read_samples(samples_csv).itertuples(index=False):
@@ -122,6 +131,9 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--limit", type=int, default=None)
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--zoom", action="store_true", help="also the two-pass (zoom) predictor at each size")
+    p.add_argument("--zoom-only", action="store_true", help="only the two-pass predictor at each size")
+    p.add_argument("--hard", action="store_true",
+                   help="also a stand-in whose logits are the hard training target (a cell covered at least half)")
     ns = p.parse_args(argv)
     torch.set_num_threads(2)
     data, out = Path(ns.data), Path(ns.out)
@@ -130,9 +142,10 @@ def main(argv: list[str] | None = None) -> dict:
     plant_ids = set(pd.read_csv(samples, dtype={"plant_id": str})["plant_id"]) if ns.limit else None
     results = {"oracle_labels": _measure_and_evaluate(samples, data, out, "oracle", ns.workers, plant_ids)}
     for s in ns.imgsz:
-        for zoom in (False, True) if ns.zoom else (False,):
-            tag = f"gt_model_{s}" + ("_zoom" if zoom else "")
-            pred = GroundTruthPredictor(samples, s, zoom=zoom)
+        zooms = (True,) if ns.zoom_only else (False, True) if ns.zoom else (False,)
+        for zoom, hard in [(z, h) for z in zooms for h in ((False, True) if ns.hard else (False,))]:
+            tag = f"gt_model_{s}" + ("_zoom" if zoom else "") + ("_hard" if hard else "")
+            pred = GroundTruthPredictor(samples, s, zoom=zoom, hard=hard)
             seg_csv = segment_samples(samples, out / f"segment_{tag[9:]}", predictor=pred, progress=False)
             res = _measure_and_evaluate(seg_csv, data, out, tag, ns.workers, plant_ids)
             res["full_res_iou"] = _full_res_iou(seg_csv, samples)
