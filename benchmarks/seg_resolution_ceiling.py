@@ -111,8 +111,8 @@ class GroundTruthPredictor(Predictor):
         self.model.set_target(self._instances, color.shape[:2])
         return super().predict(color, view=view)
 
-    def zoom_window(self, first):
-        window = super().zoom_window(first)
+    def zoom_window(self, first, **where):
+        window = super().zoom_window(first, **where)
         if window is not None:  # the crop of crop_square: side S, top-left pixel (x0, y0)
             (cx, cy), side = window
             s = max(1, int(round(side)))
