@@ -145,6 +145,8 @@ def test_collate_indexes_instances_by_image(samples):
     assert batch["bboxes"].shape == (4, 4)
 
 
+# on a machine with one core torch warns that two workers exceed it; the batches are still compared
+@pytest.mark.filterwarnings("ignore:This DataLoader will create:UserWarning")
 def test_build_dataloader_workers_give_the_same_batches(samples):
     ds = SegDataset(samples, imgsz=64)
     b0 = next(iter(build_dataloader(ds, batch=2, workers=0, shuffle=True, seed=0, epoch=2)))
