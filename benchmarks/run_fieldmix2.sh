@@ -1,22 +1,28 @@
 #!/usr/bin/env bash
 # The two field-mix candidates of benchmarks/field.md ("Field scenes in the averaged edge model's
 # training"), each on one core with one thread: its data, its training run, then its scoring on the
-# judging sets. Usage: benchmarks/run_fieldmix2.sh edge|main|pair   (logs under logs/, runs under runs/fm2/)
+# judging sets; then the pair on the new sets of "The field-mix main model as a thickness candidate".
+# Usage: benchmarks/run_fieldmix2.sh edge|main|pair|judge-base|judge-pair  (runs under runs/fm2/)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=.venv/bin/python
 export OMP_NUM_THREADS=1
-SETS="field_tune18 field_tune19 field_tune20 default_tune8 default_tune9"
+FIELD="field_tune18 field_tune19 field_tune20"
+DEFAULT="default_tune8 default_tune9"
+pool() {  # pool NAME OUT SET...: the sets' model-mask runs of NAME pooled into runs/fm2/NAME/OUT
+  local name=$1 out=$2; shift 2
+  local args=()
+  for s in "$@"; do args+=("runs/fm2/$name/$s/model_central" "data/$s"); done
+  $PY benchmarks/pool_field.py "${args[@]}" > "runs/fm2/$name/$out"
+}
 score() {  # score NAME EXTRA_ARGS...
   local name=$1; shift
-  for s in $SETS; do
+  for s in $FIELD $DEFAULT; do
     $PY benchmarks/eval_field.py data/$s --out runs/fm2/$name/$s --masks model --targets central --threads 1 "$@"
   done
-  $PY benchmarks/pool_field.py runs/fm2/$name/field_tune18/model_central data/field_tune18 \
-    runs/fm2/$name/field_tune19/model_central data/field_tune19 \
-    runs/fm2/$name/field_tune20/model_central data/field_tune20 > runs/fm2/$name/field_pooled.json
-  $PY benchmarks/pool_field.py runs/fm2/$name/default_tune8/model_central data/default_tune8 \
-    runs/fm2/$name/default_tune9/model_central data/default_tune9 > runs/fm2/$name/default_pooled.json
+  pool "$name" field_pooled.json $FIELD
+  pool "$name" default_pooled.json $DEFAULT
+  pool "$name" all_pooled.json $FIELD $DEFAULT
 }
 case "$1" in
   edge)
@@ -32,4 +38,10 @@ case "$1" in
     score main --weights runs/train_field_mix2/main.pt ;;
   pair)
     score pair --weights runs/train_field_mix2/main.pt --edge-weights runs/edge_field_mix2/edge.pt ;;
+  judge-base)
+    FIELD="field_tune21 field_tune22" DEFAULT="default_tune10 default_tune11"
+    score judge_base ;;
+  judge-pair)
+    FIELD="field_tune21 field_tune22" DEFAULT="default_tune10 default_tune11"
+    score judge_pair --weights runs/train_field_mix2/main.pt --edge-weights runs/edge_field_mix2/edge.pt ;;
 esac
