@@ -2,7 +2,9 @@
 # The two field-mix candidates of benchmarks/field.md ("Field scenes in the averaged edge model's
 # training"), each on one core with one thread: its data, its training run, then its scoring on the
 # judging sets; then the pair on the new sets of "The field-mix main model as a thickness candidate".
-# Usage: benchmarks/run_fieldmix2.sh edge|main|pair|judge-base|judge-pair  (runs under runs/fm2/)
+# and the main model alone on the further sets of "The field-mix main model alone, on further new sets".
+# Usage: benchmarks/run_fieldmix2.sh edge|main|pair|judge-base|judge-pair|judge2-base|judge2-main
+# (runs under runs/fm2/)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=.venv/bin/python
@@ -44,4 +46,10 @@ case "$1" in
   judge-pair)
     FIELD="field_tune21 field_tune22" DEFAULT="default_tune10 default_tune11"
     score judge_pair --weights runs/train_field_mix2/main.pt --edge-weights runs/edge_field_mix2/edge.pt ;;
+  judge2-base)
+    FIELD="field_tune23 field_tune24" DEFAULT="default_tune12 default_tune13"
+    score judge2_base ;;
+  judge2-main)
+    FIELD="field_tune23 field_tune24" DEFAULT="default_tune12 default_tune13"
+    score judge2_main --weights runs/train_field_mix2/main.pt ;;
 esac
