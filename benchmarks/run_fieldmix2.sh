@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The two field-mix candidates of benchmarks/field.md ("Field scenes in the averaged edge model's
 # training"), each on one core with one thread: its data, its training run, then its scoring on the
-# judging sets; then the pair on the new sets of "The field-mix main model as a thickness candidate".
+# judging sets; then the pair on the new sets of "The field-mix main model as a thickness candidate",
 # and the main model alone on the further sets of "The field-mix main model alone, on further new sets".
 # Usage: benchmarks/run_fieldmix2.sh edge|main|pair|judge-base|judge-pair|judge2-base|judge2-main
 # (runs under runs/fm2/)
