@@ -12,6 +12,12 @@ diameter moved by more than 1 % (``views.csv``: a measured diameter that changed
 only one of the two runs); the last rows pool the sets per mask source
 (:func:`eval_field.score_pooled`). The candidate rules of ``benchmarks/field.md`` read their
 conditions off this table.
+
+A MAPE over the plants each run measures mixes two things when the runs measure different plants:
+how well each measures, and which plants each withholds. The table's last rows therefore also give,
+per mask source and trait, the paired difference on the plants *both* runs measure
+(:func:`paired_difference`: candidate minus base mean absolute percentage error, with a 95 %
+bootstrap interval over those plants).
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -43,6 +50,49 @@ def fronts_moved(base_views: pd.DataFrame, cand_views: pd.DataFrame, *, rel: flo
         fx, fy = math.isfinite(x), math.isfinite(y)
         n += (fx != fy) or (fx and fy and abs(y - x) > rel * abs(x))
     return int(n)
+
+
+def _ape(plants: pd.DataFrame, truth_csv: Path, trait: str, prefix: str) -> pd.Series:
+    """Absolute percentage error (%) of ``trait`` per plant vs ``truth_csv``, indexed ``prefix + plant_id``."""
+    truth = pd.read_csv(truth_csv, dtype={"plant_id": str}).set_index("plant_id")[f"{trait}_mm"]
+    got = plants.set_index("plant_id")[f"{trait}_mm"]
+    ape = 100.0 * (got - truth.reindex(got.index)).abs() / truth.reindex(got.index)
+    ape.index = [prefix + str(i) for i in ape.index]
+    return ape
+
+
+def paired_difference(pairs: list[tuple[pd.DataFrame, pd.DataFrame, Path]], trait: str, *,
+                      n_boot: int = 4000, seed: int = 0) -> dict:
+    """Candidate minus base error on the plants both runs measure, pooled over sets.
+
+    Parameters
+    ----------
+    pairs : list of (base plants, candidate plants, truth.csv path)
+        ``plants.csv`` tables of the two runs of one set each, and that set's truth.
+    trait : {"diameter", "thickness"}
+    n_boot, seed : int
+        Bootstrap resamples of the plants, and their seed.
+
+    Returns
+    -------
+    dict
+        ``n`` plants measured by both; ``base``, ``cand`` their MAPE (%); ``diff`` cand - base
+        (percentage points); ``lo``, ``hi`` its 95 % bootstrap interval (NaN with no plant).
+    """
+    base, cand = [], []
+    for k, (bp, cp, truth) in enumerate(pairs):
+        base.append(_ape(bp, truth, trait, f"{k}:"))
+        cand.append(_ape(cp, truth, trait, f"{k}:"))
+    b, c = pd.concat(base), pd.concat(cand)
+    both = b.notna() & c.reindex(b.index).notna()
+    d = (c.reindex(b.index)[both] - b[both]).to_numpy()
+    if not len(d):
+        return {"n": 0, "base": math.nan, "cand": math.nan, "diff": math.nan, "lo": math.nan, "hi": math.nan}
+    rng = np.random.default_rng(seed)
+    boots = d[rng.integers(0, len(d), size=(n_boot, len(d)))].mean(1)
+    return {"n": int(len(d)), "base": round(float(b[both].mean()), 3), "cand": round(float(c.reindex(b.index)[both].mean()), 3),
+            "diff": round(float(d.mean()), 3), "lo": round(float(np.percentile(boots, 2.5)), 3),
+            "hi": round(float(np.percentile(boots, 97.5)), 3)}
 
 
 def _read(run: Path, name: str) -> pd.DataFrame:
@@ -79,6 +129,14 @@ def main(argv: list[str] | None = None) -> int:
         sb, sc = score_pooled(bl), score_pooled(cl)
         lines.append("| " + " | ".join([f"pooled, {sb['plants']}", r, *[f"{sb[k]} / {sc[k]}" for k in KEYS],
                                         str(moved)]) + " |")
+    lines += ["", f"On the plants both runs measure, pooled ({ns.name} minus base, percentage points, 95 % "
+              "bootstrap interval):", "", "| masks | trait | plants | base MAPE % | cand MAPE % | difference [interval] |",
+              "|---|---|---|---|---|---|"]
+    for r, (bl, cl, _) in pooled.items():
+        for trait in ("diameter", "thickness"):
+            pd_ = paired_difference([(b, c, t) for (b, t), (c, _) in zip(bl, cl, strict=True)], trait)
+            lines.append(f"| {r} | {trait} | {pd_['n']} | {pd_['base']} | {pd_['cand']} | "
+                         f"{pd_['diff']:+.3f} [{pd_['lo']:+.3f}, {pd_['hi']:+.3f}] |")
     text = "\n".join(lines) + "\n"
     if ns.out is not None:
         ns.out.parent.mkdir(parents=True, exist_ok=True)

@@ -195,12 +195,36 @@ def test_compare_field_counts_the_fronts_that_moved_and_pools_the_sets(tmp_path)
     assert main(["--base", str(tmp_path / "base"), str(tmp_path / "base"), "--cand", str(tmp_path / "cand"),
                  str(tmp_path / "cand"), "--data", str(data), str(data), "--name", "X", "--out", str(out)]) == 0
     rows = [r for r in out.read_text().splitlines() if r.startswith("| ")][1:]
-    assert len(rows) == 2 * 2 + 2 and rows[-2].startswith("| pooled, 4 | model_central")
-    for r in rows:
+    assert len(rows) == 2 * 2 + 2 + 1 + 4 and rows[4].startswith("| pooled, 4 | model_central")
+    scored, paired = rows[:6], rows[7:]  # rows[6]: the paired table's header
+    for r in scored:
         cells = [c.strip() for c in r.strip("|").split("|")]
         assert cells[-1] == "0"
         a, b = cells[2].split(" / ")
         assert a == b
+    assert len(paired) == 2 * 2  # per mask source and trait: no difference, on every plant measured
+    for r in paired:
+        assert r.endswith("| +0.000 [+0.000, +0.000] |"), r
+
+
+def test_compare_field_pairs_the_plants_both_runs_measure(tmp_path):
+    from compare_field import paired_difference
+
+    truth = tmp_path / "truth.csv"
+    pd.DataFrame({"plant_id": ["a", "b", "c"], "diameter_mm": [100.0, 200.0, 100.0],
+                  "thickness_mm": [10.0, 20.0, 40.0]}).to_csv(truth, index=False)
+    base = pd.DataFrame({"plant_id": ["a", "b", "c"], "diameter_mm": [101.0, 200.0, 100.0],
+                         "thickness_mm": [11.0, 22.0, 20.0]})  # 10 %, 10 %, 50 %
+    cand = pd.DataFrame({"plant_id": ["a", "b", "c"], "diameter_mm": [101.0, 202.0, 100.0],
+                         "thickness_mm": [10.5, 21.0, float("nan")]})  # 5 %, 5 %, withheld
+    t = paired_difference([(base, cand, truth)], "thickness")
+    # the candidate's own MAPE (5 %) is 18.3 points below the base's (23.3 %), but on the two plants
+    # both measure it is 5 points below, and its withheld plant does not count
+    assert (t["n"], t["base"], t["cand"], t["diff"]) == (2, 10.0, 5.0, -5.0)
+    assert t["lo"] == t["hi"] == -5.0  # every resample of two equal differences
+    d = paired_difference([(base, cand, truth), (base, base, truth)], "diameter")
+    assert d["n"] == 6 and d["diff"] == round(1.0 / 6, 3) and d["lo"] <= d["diff"] <= d["hi"]
+    assert paired_difference([(base.iloc[:0], cand, truth)], "diameter")["n"] == 0
 
 
 def test_val_crops_scores_an_edge_model_on_every_row_of_a_crop_set(tmp_path):
