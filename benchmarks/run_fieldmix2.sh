@@ -3,8 +3,10 @@
 # training"), each on one core with one thread: its data, its training run, then its scoring on the
 # judging sets; then the pair on the new sets of "The field-mix main model as a thickness candidate",
 # and the main model alone on the further sets of "The field-mix main model alone, on further new sets".
-# Usage: benchmarks/run_fieldmix2.sh edge|main|pair|judge-base|judge-pair|judge2-base|judge2-main
-# (runs under runs/fm2/)
+# Then the pair's last judging ("The next judging of the field-mix pair"): sets3 renders its six
+# sets, judge3-base and judge3-pair score them, compare3 writes the paired tables its rule reads.
+# Usage: benchmarks/run_fieldmix2.sh edge|main|pair|judge-base|judge-pair|judge2-base|judge2-main|
+#        sets3|judge3-base|judge3-pair|compare3   (runs under runs/fm2/)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=.venv/bin/python
@@ -52,4 +54,25 @@ case "$1" in
   judge2-main)
     FIELD="field_tune23 field_tune24" DEFAULT="default_tune12 default_tune13"
     score judge2_main --weights runs/train_field_mix2/main.pt ;;
+  sets3)
+    for spec in default_tune14:1019 default_tune15:1029 default_tune16:1039 default_tune17:1049; do
+      [ -f "data/${spec%%:*}/samples.csv" ] || .venv/bin/sunkit synth "data/${spec%%:*}" --plants 160 --seed "${spec##*:}" -q
+    done
+    for spec in field_tune25:1058 field_tune26:1068; do
+      [ -f "data/${spec%%:*}/samples.csv" ] || .venv/bin/sunkit synth "data/${spec%%:*}" --plants 160 --seed "${spec##*:}" --profile field -q
+    done ;;
+  judge3-base)
+    FIELD="field_tune25 field_tune26" DEFAULT="default_tune14 default_tune15 default_tune16 default_tune17"
+    score judge3_base ;;
+  judge3-pair)
+    FIELD="field_tune25 field_tune26" DEFAULT="default_tune14 default_tune15 default_tune16 default_tune17"
+    score judge3_pair --weights runs/train_field_mix2/main.pt --edge-weights runs/edge_field_mix2/edge.pt ;;
+  compare3)
+    for group in "field_tune25 field_tune26" "default_tune14 default_tune15 default_tune16 default_tune17"; do
+      b=() c=() d=()
+      for s in $group; do b+=("runs/fm2/judge3_base/$s"); c+=("runs/fm2/judge3_pair/$s"); d+=("data/$s"); done
+      first=${group%% *}
+      $PY benchmarks/compare_field.py --base "${b[@]}" --cand "${c[@]}" --data "${d[@]}" --name pair \
+        --runs model_central --out "benchmarks/results/field/fieldmix2/judge3_${first%_tune*}.md"
+    done ;;
 esac
