@@ -6,23 +6,24 @@
 # Then the pair's last judging ("The next judging of the field-mix pair"): sets3 renders its six
 # sets, judge3-base and judge3-pair score them, compare3 writes the paired tables its rule reads.
 # Usage: benchmarks/run_fieldmix2.sh edge|main|pair|judge-base|judge-pair|judge2-base|judge2-main|
-#        sets3|judge3-base|judge3-pair|compare3   (runs under runs/fm2/)
+#        sets3|judge3-base|judge3-pair|compare3   (scoring runs under $RUNS, default runs/fm2)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-PY=.venv/bin/python
+PY=${PY:-.venv/bin/python}
+RUNS=${RUNS:-runs/fm2}  # where the scoring runs go
 export OMP_NUM_THREADS=1
 FIELD="field_tune18 field_tune19 field_tune20"
 DEFAULT="default_tune8 default_tune9"
-pool() {  # pool NAME OUT SET...: the sets' model-mask runs of NAME pooled into runs/fm2/NAME/OUT
+pool() {  # pool NAME OUT SET...: the sets' model-mask runs of NAME pooled into $RUNS/NAME/OUT
   local name=$1 out=$2; shift 2
   local args=()
-  for s in "$@"; do args+=("runs/fm2/$name/$s/model_central" "data/$s"); done
-  $PY benchmarks/pool_field.py "${args[@]}" > "runs/fm2/$name/$out"
+  for s in "$@"; do args+=("$RUNS/$name/$s/model_central" "data/$s"); done
+  $PY benchmarks/pool_field.py "${args[@]}" > "$RUNS/$name/$out"
 }
 score() {  # score NAME EXTRA_ARGS...
   local name=$1; shift
   for s in $FIELD $DEFAULT; do
-    $PY benchmarks/eval_field.py data/$s --out runs/fm2/$name/$s --masks model --targets central --threads 1 "$@"
+    $PY benchmarks/eval_field.py data/$s --out $RUNS/$name/$s --masks model --targets central --threads 1 "$@"
   done
   pool "$name" field_pooled.json $FIELD
   pool "$name" default_pooled.json $DEFAULT
@@ -42,18 +43,18 @@ case "$1" in
     score main --weights runs/train_field_mix2/main.pt ;;
   pair)
     score pair --weights runs/train_field_mix2/main.pt --edge-weights runs/edge_field_mix2/edge.pt ;;
-  judge-base)
-    FIELD="field_tune21 field_tune22" DEFAULT="default_tune10 default_tune11"
-    score judge_base ;;
-  judge-pair)
-    FIELD="field_tune21 field_tune22" DEFAULT="default_tune10 default_tune11"
-    score judge_pair --weights runs/train_field_mix2/main.pt --edge-weights runs/edge_field_mix2/edge.pt ;;
-  judge2-base)
-    FIELD="field_tune23 field_tune24" DEFAULT="default_tune12 default_tune13"
-    score judge2_base ;;
-  judge2-main)
-    FIELD="field_tune23 field_tune24" DEFAULT="default_tune12 default_tune13"
-    score judge2_main --weights runs/train_field_mix2/main.pt ;;
+  judge-base|judge-pair|judge2-base|judge2-main|judge3-base|judge3-pair)
+    round=${1%%-*}; round=${round#judge}; who=${1##*-}
+    case "${round:-1}" in
+      1) FIELD="field_tune21 field_tune22" DEFAULT="default_tune10 default_tune11" ;;
+      2) FIELD="field_tune23 field_tune24" DEFAULT="default_tune12 default_tune13" ;;
+      3) FIELD="field_tune25 field_tune26" DEFAULT="default_tune14 default_tune15 default_tune16 default_tune17" ;;
+    esac
+    case "$who" in
+      base) score "judge${round}_base" ;;
+      main) score "judge${round}_main" --weights runs/train_field_mix2/main.pt ;;
+      pair) score "judge${round}_pair" --weights runs/train_field_mix2/main.pt --edge-weights runs/edge_field_mix2/edge.pt ;;
+    esac ;;
   sets3)
     for spec in default_tune14:1019 default_tune15:1029 default_tune16:1039 default_tune17:1049; do
       [ -f "data/${spec%%:*}/samples.csv" ] || .venv/bin/sunkit synth "data/${spec%%:*}" --plants 160 --seed "${spec##*:}" -q
@@ -70,7 +71,7 @@ case "$1" in
   compare3)
     for group in "field_tune25 field_tune26" "default_tune14 default_tune15 default_tune16 default_tune17"; do
       b=() c=() d=()
-      for s in $group; do b+=("runs/fm2/judge3_base/$s"); c+=("runs/fm2/judge3_pair/$s"); d+=("data/$s"); done
+      for s in $group; do b+=("$RUNS/judge3_base/$s"); c+=("$RUNS/judge3_pair/$s"); d+=("data/$s"); done
       first=${group%% *}
       $PY benchmarks/compare_field.py --base "${b[@]}" --cand "${c[@]}" --data "${d[@]}" --name pair \
         --runs model_central --out "benchmarks/results/field/fieldmix2/judge3_${first%_tune*}.md"
