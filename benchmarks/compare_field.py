@@ -61,6 +61,11 @@ def _ape(plants: pd.DataFrame, truth_csv: Path, trait: str, prefix: str) -> pd.S
     return ape
 
 
+def _mean_difference(base: np.ndarray, cand: np.ndarray) -> np.ndarray:
+    """Mean of ``cand - base`` along the last axis (a :func:`sunkit.stats.bootstrap_ci` metric)."""
+    return (cand - base).mean(-1)
+
+
 def paired_difference(pairs: list[tuple[pd.DataFrame, pd.DataFrame, Path]], trait: str, *,
                       n_boot: int = 4000, seed: int = 0) -> dict:
     """Candidate minus base error on the plants both runs measure, pooled over sets.
@@ -71,28 +76,23 @@ def paired_difference(pairs: list[tuple[pd.DataFrame, pd.DataFrame, Path]], trai
         ``plants.csv`` tables of the two runs of one set each, and that set's truth.
     trait : {"diameter", "thickness"}
     n_boot, seed : int
-        Bootstrap resamples of the plants, and their seed.
+        Bootstrap resamples of the plants, and their seed (:func:`sunkit.stats.bootstrap_ci`).
 
     Returns
     -------
     dict
         ``n`` plants measured by both; ``base``, ``cand`` their MAPE (%); ``diff`` cand - base
-        (percentage points); ``lo``, ``hi`` its 95 % bootstrap interval (NaN with no plant).
+        (percentage points); ``lo``, ``hi`` its 95 % bootstrap interval (NaN with fewer than two
+        plants).
     """
-    base, cand = [], []
-    for k, (bp, cp, truth) in enumerate(pairs):
-        base.append(_ape(bp, truth, trait, f"{k}:"))
-        cand.append(_ape(cp, truth, trait, f"{k}:"))
-    b, c = pd.concat(base), pd.concat(cand)
-    both = b.notna() & c.reindex(b.index).notna()
-    d = (c.reindex(b.index)[both] - b[both]).to_numpy()
-    if not len(d):
-        return {"n": 0, "base": math.nan, "cand": math.nan, "diff": math.nan, "lo": math.nan, "hi": math.nan}
-    rng = np.random.default_rng(seed)
-    boots = d[rng.integers(0, len(d), size=(n_boot, len(d)))].mean(1)
-    return {"n": int(len(d)), "base": round(float(b[both].mean()), 3), "cand": round(float(c.reindex(b.index)[both].mean()), 3),
-            "diff": round(float(d.mean()), 3), "lo": round(float(np.percentile(boots, 2.5)), 3),
-            "hi": round(float(np.percentile(boots, 97.5)), 3)}
+    from sunkit.stats import bootstrap_ci
+
+    b = pd.concat([_ape(bp, truth, trait, f"{k}:") for k, (bp, _, truth) in enumerate(pairs)])
+    c = pd.concat([_ape(cp, truth, trait, f"{k}:") for k, (_, cp, truth) in enumerate(pairs)]).reindex(b.index)
+    both = b.notna() & c.notna()
+    ci = bootstrap_ci(b[both], c[both], metric=_mean_difference, n_boot=n_boot, seed=seed)
+    values = {"base": b[both].mean(), "cand": c[both].mean(), "diff": ci.estimate, "lo": ci.low, "hi": ci.high}
+    return {"n": int(both.sum()), **{k: round(float(v), 3) for k, v in values.items()}}
 
 
 def _read(run: Path, name: str) -> pd.DataFrame:
