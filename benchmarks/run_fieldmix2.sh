@@ -68,6 +68,24 @@ case "$1" in
   judge3-pair)
     FIELD="field_tune25 field_tune26" DEFAULT="default_tune14 default_tune15 default_tune16 default_tune17"
     score judge3_pair --weights runs/train_field_mix2/main.pt --edge-weights runs/edge_field_mix2/edge.pt ;;
+  optin)
+    sets=()
+    for spec in field_tune27:1078 field_tune28:1088 field_tune29:1098 field_tune30:1108; do
+      [ -f "data/${spec%%:*}/samples.csv" ] || .venv/bin/sunkit synth "data/${spec%%:*}" --plants 160 --seed "${spec##*:}" --profile field -q
+      sets+=("${spec%%:*}")
+    done
+    FIELD="${sets[*]}" DEFAULT=""
+    for s in $FIELD; do
+      $PY benchmarks/eval_field.py data/$s --out $RUNS/optin_base/$s --masks model --targets central --threads 1
+      $PY benchmarks/eval_field.py data/$s --out $RUNS/optin_field/$s --masks model --targets central --threads 1 \
+        --weights runs/train_field_mix2/main.pt --edge-weights runs/edge_field_mix2/edge.pt
+    done
+    pool optin_base field_pooled.json $FIELD
+    pool optin_field field_pooled.json $FIELD
+    b=() c=() d=()
+    for s in $FIELD; do b+=("$RUNS/optin_base/$s"); c+=("$RUNS/optin_field/$s"); d+=("data/$s"); done
+    $PY benchmarks/compare_field.py --base "${b[@]}" --cand "${c[@]}" --data "${d[@]}" --name field-pair \
+      --runs model_central --out benchmarks/results/field/fieldmix2/optin_field.md ;;
   compare3)
     for group in "field_tune25 field_tune26" "default_tune14 default_tune15 default_tune16 default_tune17"; do
       b=() c=() d=()
