@@ -3,7 +3,10 @@
 # judged again on the plants both measure"): sets renders default_tune18-21; score scores the shipped
 # edge model and b32 on them and on field_tune27-30 (rendered by run_fieldmix2.sh optin; the shipped
 # pair's runs of that mode are the base there); compare writes the paired tables its rule reads.
-# Usage: benchmarks/run_b32_paired.sh sets|score-default|score-field|compare   (runs under $RUNS, default runs/b32p)
+# Then b32 continued on field crops ("The batch-32 edge model continued on field crops"): f-sets
+# renders its five sets, f-score-base and f-score-cand score them, f-compare writes its tables.
+# Usage: benchmarks/run_b32_paired.sh sets|score-default|score-field|compare|f-sets|f-score-base|
+#        f-score-cand|f-compare   (runs under $RUNS, default runs/b32p)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -12,14 +15,35 @@ export OMP_NUM_THREADS=1
 DEFAULT="default_tune18 default_tune19 default_tune20 default_tune21"
 FIELD="field_tune27 field_tune28 field_tune29 field_tune30"
 B32=runs/edge_b32/edge.pt
+B32F=runs/edge_b32_field/edge.pt
+render() {  # render SET:SEED... [--profile field]: the sets not yet rendered
+  local extra=() specs=()
+  for a in "$@"; do [[ $a == --* || $a == field ]] && extra+=("$a") || specs+=("$a"); done
+  for spec in "${specs[@]}"; do
+    [ -f "data/${spec%%:*}/samples.csv" ] || .venv/bin/sunkit synth "data/${spec%%:*}" --plants 160 --seed "${spec##*:}" -q "${extra[@]}"
+  done
+}
 eval_set() {  # eval_set SET NAME EXTRA_ARGS...
   local s=$1 name=$2; shift 2
   $PY benchmarks/eval_field.py "data/$s" --out "$RUNS/$name/$s" --masks model --targets central --threads 1 "$@"
 }
 case "$1" in
   sets)
-    for spec in default_tune18:1059 default_tune19:1069 default_tune20:1079 default_tune21:1089; do
-      [ -f "data/${spec%%:*}/samples.csv" ] || .venv/bin/sunkit synth "data/${spec%%:*}" --plants 160 --seed "${spec##*:}" -q
+    render default_tune18:1059 default_tune19:1069 default_tune20:1079 default_tune21:1089 ;;
+  f-sets)
+    render default_tune22:1099 default_tune23:1109 default_tune24:1119
+    render field_tune31:1118 field_tune32:1128 --profile field ;;
+  f-score-base|f-score-cand)
+    for s in default_tune22 default_tune23 default_tune24 field_tune31 field_tune32; do
+      if [ "$1" = f-score-base ]; then eval_set "$s" f_base; else eval_set "$s" b32f --edge-weights $B32F; fi
+    done ;;
+  f-compare)
+    for group in "default_tune22 default_tune23 default_tune24" "field_tune31 field_tune32"; do
+      b=() c=() d=()
+      for s in $group; do b+=("$RUNS/f_base/$s"); c+=("$RUNS/b32f/$s"); d+=("data/$s"); done
+      first=${group%% *}
+      $PY benchmarks/compare_field.py --base "${b[@]}" --cand "${c[@]}" --data "${d[@]}" --name b32f \
+        --runs model_central --out "benchmarks/results/edge_learning_curve/b32f_paired_${first%_tune*}.md"
     done ;;
   score-default)
     for s in $DEFAULT; do eval_set "$s" base; eval_set "$s" b32 --edge-weights $B32; done ;;
