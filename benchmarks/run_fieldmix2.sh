@@ -12,6 +12,7 @@ cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
 RUNS=${RUNS:-runs/fm2}  # where the scoring runs go
 export OMP_NUM_THREADS=1
+source benchmarks/paired.sh
 FIELD="field_tune18 field_tune19 field_tune20"
 DEFAULT="default_tune8 default_tune9"
 pool() {  # pool NAME OUT SET...: the sets' model-mask runs of NAME pooled into $RUNS/NAME/OUT
@@ -82,16 +83,8 @@ case "$1" in
     done
     pool optin_base field_pooled.json $FIELD
     pool optin_field field_pooled.json $FIELD
-    b=() c=() d=()
-    for s in $FIELD; do b+=("$RUNS/optin_base/$s"); c+=("$RUNS/optin_field/$s"); d+=("data/$s"); done
-    $PY benchmarks/compare_field.py --base "${b[@]}" --cand "${c[@]}" --data "${d[@]}" --name field-pair \
-      --runs model_central --out benchmarks/results/field/fieldmix2/optin_field.md ;;
+    paired_tables field-pair "$RUNS/optin_base" "$RUNS/optin_field" benchmarks/results/field/fieldmix2/optin "$FIELD" ;;
   compare3)
-    for group in "field_tune25 field_tune26" "default_tune14 default_tune15 default_tune16 default_tune17"; do
-      b=() c=() d=()
-      for s in $group; do b+=("$RUNS/judge3_base/$s"); c+=("$RUNS/judge3_pair/$s"); d+=("data/$s"); done
-      first=${group%% *}
-      $PY benchmarks/compare_field.py --base "${b[@]}" --cand "${c[@]}" --data "${d[@]}" --name pair \
-        --runs model_central --out "benchmarks/results/field/fieldmix2/judge3_${first%_tune*}.md"
-    done ;;
+    paired_tables pair "$RUNS/judge3_base" "$RUNS/judge3_pair" benchmarks/results/field/fieldmix2/judge3 \
+      "field_tune25 field_tune26" "default_tune14 default_tune15 default_tune16 default_tune17" ;;
 esac
