@@ -57,26 +57,13 @@ case "$1" in
       if [ "$1" = f-score-base ]; then eval_set "$s" f_base; else eval_set "$s" b32f --edge-weights $B32F; fi
     done ;;
   f-compare)
-    for group in "default_tune22 default_tune23 default_tune24" "field_tune31 field_tune32"; do
-      b=() c=() d=()
-      for s in $group; do b+=("$RUNS/f_base/$s"); c+=("$RUNS/b32f/$s"); d+=("data/$s"); done
-      first=${group%% *}
-      $PY benchmarks/compare_field.py --base "${b[@]}" --cand "${c[@]}" --data "${d[@]}" --name b32f \
-        --runs model_central --out "benchmarks/results/edge_learning_curve/b32f_paired_${first%_tune*}.md"
-    done ;;
+    paired_tables b32f "$RUNS/f_base" "$RUNS/b32f" benchmarks/results/edge_learning_curve/b32f_paired \
+      "default_tune22 default_tune23 default_tune24" "field_tune31 field_tune32" ;;
   score-default)
     for s in $DEFAULT; do eval_set "$s" base; eval_set "$s" b32 --edge-weights $B32; done ;;
   score-field)
     for s in $FIELD; do eval_set "$s" b32 --edge-weights $B32; done ;;
-  compare)
-    for group in default field; do
-      [ $group = default ] && sets=$DEFAULT || sets=$FIELD
-      b=() c=() d=()
-      for s in $sets; do
-        if [ $group = default ]; then b+=("$RUNS/base/$s"); else b+=("${BASE_FIELD:-runs/fm2/optin_base}/$s"); fi
-        c+=("$RUNS/b32/$s"); d+=("data/$s")
-      done
-      $PY benchmarks/compare_field.py --base "${b[@]}" --cand "${c[@]}" --data "${d[@]}" --name b32 \
-        --runs model_central --out "benchmarks/results/edge_learning_curve/b32_paired_${group}.md"
-    done ;;
+  compare)  # the field sets' base: the shipped pair's runs of run_fieldmix2.sh optin
+    paired_tables b32 "$RUNS/base" "$RUNS/b32" benchmarks/results/edge_learning_curve/b32_paired "$DEFAULT"
+    paired_tables b32 "${BASE_FIELD:-runs/fm2/optin_base}" "$RUNS/b32" benchmarks/results/edge_learning_curve/b32_paired "$FIELD" ;;
 esac
