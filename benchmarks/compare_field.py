@@ -56,7 +56,8 @@ def _ape(plants: pd.DataFrame, truth_csv: Path, trait: str, prefix: str) -> pd.S
     """Absolute percentage error (%) of ``trait`` per plant vs ``truth_csv``, indexed ``prefix + plant_id``."""
     truth = pd.read_csv(truth_csv, dtype={"plant_id": str}).set_index("plant_id")[f"{trait}_mm"]
     got = plants.set_index("plant_id")[f"{trait}_mm"]
-    ape = 100.0 * (got - truth.reindex(got.index)).abs() / truth.reindex(got.index)
+    ref = truth.reindex(got.index)
+    ape = 100.0 * (got - ref).abs() / ref
     ape.index = [prefix + str(i) for i in ape.index]
     return ape
 
@@ -134,9 +135,9 @@ def main(argv: list[str] | None = None) -> int:
               "|---|---|---|---|---|---|"]
     for r, (bl, cl, _) in pooled.items():
         for trait in ("diameter", "thickness"):
-            pd_ = paired_difference([(b, c, t) for (b, t), (c, _) in zip(bl, cl, strict=True)], trait)
-            lines.append(f"| {r} | {trait} | {pd_['n']} | {pd_['base']} | {pd_['cand']} | "
-                         f"{pd_['diff']:+.3f} [{pd_['lo']:+.3f}, {pd_['hi']:+.3f}] |")
+            pair = paired_difference([(b, c, t) for (b, t), (c, _) in zip(bl, cl, strict=True)], trait)
+            lines.append(f"| {r} | {trait} | {pair['n']} | {pair['base']} | {pair['cand']} | "
+                         f"{pair['diff']:+.3f} [{pair['lo']:+.3f}, {pair['hi']:+.3f}] |")
     text = "\n".join(lines) + "\n"
     if ns.out is not None:
         ns.out.parent.mkdir(parents=True, exist_ok=True)

@@ -16,7 +16,7 @@ cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
 RUNS=${RUNS:-runs/b32p}
 export OMP_NUM_THREADS=1
-source benchmarks/paired.sh
+source benchmarks/judging.sh
 DEFAULT="default_tune18 default_tune19 default_tune20 default_tune21"
 FIELD="field_tune27 field_tune28 field_tune29 field_tune30"
 B32=runs/edge_b32/edge.pt
@@ -24,28 +24,21 @@ B32F=runs/edge_b32_field/edge.pt
 SOUP=runs/edge_b32/soup_b32.pt
 S_DEFAULT="default_tune25 default_tune26 default_tune27 default_tune28 default_tune29 default_tune30 default_tune31"
 S_FIELD="field_tune33 field_tune34 field_tune35 field_tune36 field_tune37"
-render() {  # render SET:SEED... [--profile field]: the sets not yet rendered
-  local extra=() specs=()
-  for a in "$@"; do [[ $a == --* || $a == field ]] && extra+=("$a") || specs+=("$a"); done
-  for spec in "${specs[@]}"; do
-    [ -f "data/${spec%%:*}/samples.csv" ] || .venv/bin/sunkit synth "data/${spec%%:*}" --plants 160 --seed "${spec##*:}" -q "${extra[@]}"
-  done
-}
 eval_set() {  # eval_set SET NAME EXTRA_ARGS...
   local s=$1 name=$2; shift 2
   $PY benchmarks/eval_field.py "data/$s" --out "$RUNS/$name/$s" --masks model --targets central --threads 1 "$@"
 }
 case "$1" in
   sets)
-    render default_tune18:1059 default_tune19:1069 default_tune20:1079 default_tune21:1089 ;;
+    render_sets default default_tune18:1059 default_tune19:1069 default_tune20:1079 default_tune21:1089 ;;
   f-sets)
-    render default_tune22:1099 default_tune23:1109 default_tune24:1119
-    render field_tune31:1118 field_tune32:1128 --profile field ;;
+    render_sets default default_tune22:1099 default_tune23:1109 default_tune24:1119
+    render_sets field field_tune31:1118 field_tune32:1128 ;;
   s-sets-default)
-    render default_tune25:1129 default_tune26:1139 default_tune27:1149 default_tune28:1159 \
+    render_sets default default_tune25:1129 default_tune26:1139 default_tune27:1149 default_tune28:1159 \
       default_tune29:1169 default_tune30:1179 default_tune31:1189 ;;
   s-sets-field)
-    render field_tune33:1138 field_tune34:1148 field_tune35:1158 field_tune36:1168 field_tune37:1178 --profile field ;;
+    render_sets field field_tune33:1138 field_tune34:1148 field_tune35:1158 field_tune36:1168 field_tune37:1178 ;;
   s-score-default|s-score-field)
     [ "$1" = s-score-default ] && sets=$S_DEFAULT || sets=$S_FIELD
     for s in $sets; do eval_set "$s" s_base; eval_set "$s" soup --edge-weights $SOUP; done ;;

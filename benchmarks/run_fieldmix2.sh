@@ -12,7 +12,7 @@ cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
 RUNS=${RUNS:-runs/fm2}  # where the scoring runs go
 export OMP_NUM_THREADS=1
-source benchmarks/paired.sh
+source benchmarks/judging.sh
 FIELD="field_tune18 field_tune19 field_tune20"
 DEFAULT="default_tune8 default_tune9"
 pool() {  # pool NAME OUT SET...: the sets' model-mask runs of NAME pooled into $RUNS/NAME/OUT
@@ -57,12 +57,8 @@ case "$1" in
       pair) score "judge${round}_pair" --weights runs/train_field_mix2/main.pt --edge-weights runs/edge_field_mix2/edge.pt ;;
     esac ;;
   sets3)
-    for spec in default_tune14:1019 default_tune15:1029 default_tune16:1039 default_tune17:1049; do
-      [ -f "data/${spec%%:*}/samples.csv" ] || .venv/bin/sunkit synth "data/${spec%%:*}" --plants 160 --seed "${spec##*:}" -q
-    done
-    for spec in field_tune25:1058 field_tune26:1068; do
-      [ -f "data/${spec%%:*}/samples.csv" ] || .venv/bin/sunkit synth "data/${spec%%:*}" --plants 160 --seed "${spec##*:}" --profile field -q
-    done ;;
+    render_sets default default_tune14:1019 default_tune15:1029 default_tune16:1039 default_tune17:1049
+    render_sets field field_tune25:1058 field_tune26:1068 ;;
   judge3-base)
     FIELD="field_tune25 field_tune26" DEFAULT="default_tune14 default_tune15 default_tune16 default_tune17"
     score judge3_base ;;
@@ -70,12 +66,8 @@ case "$1" in
     FIELD="field_tune25 field_tune26" DEFAULT="default_tune14 default_tune15 default_tune16 default_tune17"
     score judge3_pair --weights runs/train_field_mix2/main.pt --edge-weights runs/edge_field_mix2/edge.pt ;;
   optin)
-    sets=()
-    for spec in field_tune27:1078 field_tune28:1088 field_tune29:1098 field_tune30:1108; do
-      [ -f "data/${spec%%:*}/samples.csv" ] || .venv/bin/sunkit synth "data/${spec%%:*}" --plants 160 --seed "${spec##*:}" --profile field -q
-      sets+=("${spec%%:*}")
-    done
-    FIELD="${sets[*]}" DEFAULT=""
+    render_sets field field_tune27:1078 field_tune28:1088 field_tune29:1098 field_tune30:1108
+    FIELD="field_tune27 field_tune28 field_tune29 field_tune30" DEFAULT=""
     for s in $FIELD; do
       $PY benchmarks/eval_field.py data/$s --out $RUNS/optin_base/$s --masks model --targets central --threads 1
       $PY benchmarks/eval_field.py data/$s --out $RUNS/optin_field/$s --masks model --targets central --threads 1 \

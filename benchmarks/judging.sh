@@ -1,4 +1,14 @@
 # Sourced by the judging scripts (run_fieldmix2.sh, run_b32_paired.sh); needs $PY.
+# render_sets PROFILE SET:SEED...: each set data/SET of 160 plants (sunkit synth --profile PROFILE,
+# default or field) that is not rendered yet.
+render_sets() {
+  local profile=$1 spec
+  shift
+  for spec in "$@"; do
+    [ -f "data/${spec%%:*}/samples.csv" ] || .venv/bin/sunkit synth "data/${spec%%:*}" --plants 160 \
+      --seed "${spec##*:}" --profile "$profile" -q
+  done
+}
 # paired_tables NAME BASE CAND PREFIX GROUP...: for each GROUP (a quoted list of set names), the
 # paired table of compare_field.py for the model-mask runs BASE/SET against CAND/SET on data/SET,
 # written to PREFIX_KIND.md, KIND the first set's name before "_tune" (default, field).
