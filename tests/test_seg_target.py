@@ -190,3 +190,20 @@ def test_the_runner_up_is_the_head_the_choice_ranked_second():
     # one head only: no runner-up
     one, depth = _scene([(130, 90, 190, 150, 900.0, 0.9)])
     assert choose_runner_up(one, depth, FX, FY, CX, CY)[0].index is None
+
+
+def test_a_close_call_measured_rather_than_failed_gives_both_heads():
+    # what sunkit.batch.heads.model_masks does with close_call: the rule without its indistinct margin
+    import dataclasses
+
+    from sunkit.seg.target import INDISTINCT, choose_runner_up, choose_target
+
+    tie, depth = _scene([(100, 90, 150, 150, 900.0, 0.9), (170, 90, 220, 150, 900.0, 0.8)])
+    with pytest.raises(MeasurementError, match=INDISTINCT):
+        choose_target(tie, depth, FX, FY, CX, CY)
+    rule = dataclasses.replace(TargetRule(), indistinct_deg=0.0)
+    first, pool = choose_target(tie, depth, FX, FY, CX, CY, rule)
+    second, rest = choose_runner_up(tie, depth, FX, FY, CX, CY, rule)
+    assert first.ambiguous and second.index is not None
+    assert {tuple(pool.boxes[first.index].tolist()), tuple(rest.boxes[second.index].tolist())} == {
+        (100, 90, 150, 150), (170, 90, 220, 150)}

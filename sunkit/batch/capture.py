@@ -119,6 +119,7 @@ def measure_capture(
     predict: PredictConfig | None = None,
     device: str = "cpu",
     runner_up: bool = False,
+    close_call: bool = False,
 ) -> ViewMeasurement:
     """Measure one capture from its files (one manifest row), raising on unusable input.
 
@@ -148,6 +149,10 @@ def measure_capture(
     runner_up : bool, keyword-only
         With model masks and the ``central`` target, measure the runner-up of the target choice
         (:func:`sunkit.seg.target.choose_runner_up`) instead of its choice.
+    close_call : bool, keyword-only
+        With model masks and the ``central`` target, measure a close call (the choice, or with
+        ``runner_up`` its runner-up) rather than fail it as indistinct
+        (:func:`sunkit.batch.rechoose.resolve_indistinct`).
 
     Returns
     -------
@@ -166,14 +171,15 @@ def measure_capture(
     """
     capture, mask_stack, outlines, heads = _capture_masks(
         color, depth, intrinsics, labels, plant_id=plant_id, view=view, masks=masks, weights=weights,
-        polygons=polygons, predict=predict, device=device, runner_up=runner_up)
+        polygons=polygons, predict=predict, device=device, runner_up=runner_up, close_call=close_call)
     # measure_view looked up on the package at call time, so a replaced sunkit.measure.measure_view is used
     return with_heads(measure_members(capture, mask_stack, heads, view=view, config=config, polygons=outlines)[0],
                       heads)
 
 
 def _capture_masks(color, depth, intrinsics, labels, *, plant_id: str, view: str, masks: str, weights,
-                   polygons: bool, predict: PredictConfig | None, device: str, runner_up: bool = False):
+                   polygons: bool, predict: PredictConfig | None, device: str, runner_up: bool = False,
+                   close_call: bool = False):
     """The capture, its ``(2, H, W)`` class masks, the label outlines (or None) and the heads the
     model saw (:func:`sunkit.batch.heads.model_masks`; None with label masks) of
     :func:`measure_capture`: everything before the geometry."""
@@ -193,7 +199,7 @@ def _capture_masks(color, depth, intrinsics, labels, *, plant_id: str, view: str
     elif masks == "model":
         # (C, H, W) bool; measure_view makes its own bool copy, so no conversion here
         predictor = _predictor(None if weights is None else str(weights), predict, device)
-        mask_stack, heads = model_masks(predictor, capture, view, runner_up=runner_up)
+        mask_stack, heads = model_masks(predictor, capture, view, runner_up=runner_up, close_call=close_call)
         if mask_stack.shape != (2, height, width):
             raise MeasurementError(
                 f"{color}: model masks have shape {mask_stack.shape}, expected (2, {height}, {width})"
@@ -235,6 +241,8 @@ class MeasureTask:
         (:func:`sunkit.cloud.export.write_clouds`, stem the row number); not part of the fingerprint.
     runner_up : bool
         Measure the target choice's runner-up head (:mod:`sunkit.batch.rechoose`).
+    close_call : bool
+        Measure a close call rather than fail it as indistinct (:mod:`sunkit.batch.rechoose`).
     """
 
     row: int
@@ -253,6 +261,7 @@ class MeasureTask:
     device: str = "cpu"
     clouds_dir: str | None = None
     runner_up: bool = False
+    close_call: bool = False
 
 
 def failed_record(plant_id: str, view: str, error: str) -> dict[str, Any]:
@@ -359,7 +368,7 @@ def prepare_task(task: MeasureTask) -> PreparedCapture:
         capture, masks, outlines, heads = _capture_masks(
             task.color, task.depth, task.intrinsics, task.labels or None, plant_id=task.plant_id,
             view=task.view, masks=task.masks, weights=task.weights, polygons=task.polygons,
-            predict=task.predict, device=task.device, runner_up=task.runner_up)
+            predict=task.predict, device=task.device, runner_up=task.runner_up, close_call=task.close_call)
     except Exception as exc:  # noqa: BLE001 - a bad input or a bug fails its row only
         error, tb = _failure(task, exc)
         return PreparedCapture(error=error, traceback=tb)

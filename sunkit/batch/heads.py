@@ -20,7 +20,8 @@ from sunkit.measure.results import ViewMeasurement
 __all__ = ["model_masks", "with_heads"]
 
 
-def model_masks(predictor: Any, capture: Capture, view: str, *, runner_up: bool = False) -> tuple[np.ndarray, dict | None]:
+def model_masks(predictor: Any, capture: Capture, view: str, *, runner_up: bool = False,
+                close_call: bool = False) -> tuple[np.ndarray, dict | None]:
     """The capture's ``(2, H, W)`` model masks and what the first pass saw: ``{"n_heads": int,
     "ambiguous": bool}`` (None from a predictor without a zooming first pass), with
     ``"edge_variants"``, a list of ``(2, H, W)`` masks, one per further edge crop or zoom margin, when
@@ -28,7 +29,9 @@ def model_masks(predictor: Any, capture: Capture, view: str, *, runner_up: bool 
     ``zoom_margin_variants``, side views; ``"variants_flag"`` the flag of their median). With
     ``PredictConfig.target="central"`` the masks are the target head's (:mod:`sunkit.seg.target`);
     with ``runner_up`` also, those of the head the choice ranked second
-    (:func:`sunkit.seg.target.choose_runner_up`)."""
+    (:func:`sunkit.seg.target.choose_runner_up`); with ``close_call``, a close call is measured (its
+    choice, or with ``runner_up`` its runner-up) rather than failed as indistinct
+    (``TargetRule.indistinct_deg`` 0; :func:`sunkit.batch.rechoose.resolve_indistinct`)."""
     cfg = getattr(predictor, "config", None)  # a stand-in predictor may have none
     if cfg is None or not cfg.zoom:
         extra = {"depth_mm": capture.depth_mm()} if getattr(predictor, "needs_depth", False) else {}
@@ -41,7 +44,7 @@ def model_masks(predictor: Any, capture: Capture, view: str, *, runner_up: bool 
         select_target_instances,
     )
 
-    rule = TargetRule(conf=cfg.conf, centre_look_deg=cfg.centre_look_deg)
+    rule = TargetRule(conf=cfg.conf, centre_look_deg=cfg.centre_look_deg, **({"indistinct_deg": 0.0} if close_call else {}))
     look = partial(predictor.centre_look_pass, capture.color) if cfg.centre_look and hasattr(
         predictor, "centre_look_pass") else None
     depth_mm = capture.depth_mm()

@@ -10,8 +10,15 @@ flagged ``target_rechosen`` beside ``target_ambiguous``, and its ``geometry/<row
 rewritten. Otherwise the first choice stays. ``PredictConfig.rechoose_ambiguous`` switches it on
 (``benchmarks/field.md``, "The runner-up of an ambiguous front").
 
-Each second measurement is a shard of its own (the capture's fingerprint and ``runner-up``), so a
-resumed run reads it back instead of measuring it again.
+A view that failed because its two most central heads cost about the same ("target head cannot be
+told apart", :data:`sunkit.seg.target.INDISTINCT`) may be settled by the plant's other view in the
+same way: :func:`resolve_indistinct` measures it on each of the two heads and takes the one that,
+alone of the two, agrees with the plant's other measured views, flagged ``target_by_other_view``
+beside ``target_ambiguous``. ``PredictConfig.resolve_indistinct`` switches it on (``benchmarks/field.md``,
+"A close call that the plant's other view settles"); it runs before the runner-up step.
+
+Each second measurement is a shard of its own (the capture's fingerprint and ``runner-up``, or
+``close-call:0`` / ``close-call:1``), so a resumed run reads it back instead of measuring it again.
 """
 
 from __future__ import annotations
@@ -30,13 +37,17 @@ from sunkit.batch.capture import MeasureTask, measure_task
 from sunkit.batch.shards import SHARD_DIR, read_shard, write_row_geometry, write_shard
 from sunkit.errors import SunkitError
 from sunkit.measure.results import ViewMeasurement
+from sunkit.seg.target import INDISTINCT
 
-__all__ = ["RECHOSEN_FLAG", "rechoose_ambiguous"]
+__all__ = ["BY_OTHER_VIEW_FLAG", "RECHOSEN_FLAG", "rechoose_ambiguous", "resolve_indistinct"]
 
 logger = logging.getLogger(__name__)
 
 RECHOSEN_FLAG = "target_rechosen"
 """Flag of a front view measured on the runner-up head because the first choice disagreed with the side."""
+
+BY_OTHER_VIEW_FLAG = "target_by_other_view"
+"""Flag of a view whose close call was settled by the plant's other view (:func:`resolve_indistinct`)."""
 
 
 def _flags(record: Mapping[str, Any]) -> list[str]:
@@ -62,6 +73,32 @@ def _candidates(records: Sequence[Mapping[str, Any]]) -> dict[int, list[Mapping[
     return {i: sides[str(rec["plant_id"])] for i, rec in enumerate(records)
             if rec.get("view") == "front" and rec.get("status") == "ok" and "target_ambiguous" in _flags(rec)
             and str(rec["plant_id"]) in sides}
+
+
+def _second_opinion(out: Path, manifest: pd.DataFrame, i: int, fingerprint: str, tag: str,
+                    make_task: Callable[[Mapping[str, Any], str], MeasureTask], **changes: Any) -> tuple[str, dict]:
+    """``(fingerprint, shard payload)`` of row ``i`` measured again with the task's fields ``changes``;
+    read back from its shard (the row's fingerprint and ``tag``) when a run measured it before."""
+    shard_dir = Path(out) / SHARD_DIR
+    fp = hashlib.sha256(f"{fingerprint}:{tag}".encode()).hexdigest()
+    path = shard_dir / f"{fp}.json"
+    payload = read_shard(path) if path.is_file() else None
+    if payload is None:
+        payload = measure_task(dataclasses.replace(make_task(manifest.iloc[i].to_dict(), fp), **changes))
+        write_shard(shard_dir, payload)
+    return fp, payload
+
+
+def _take(out: Path, manifest: pd.DataFrame, records: list[dict[str, Any]], i: int, fp: str, payload: Mapping[str, Any],
+          flag: str) -> None:
+    """Row ``i``'s record replaced by a second opinion's (``payload``), flagged ``target_ambiguous`` and
+    ``flag``; its geometry file rewritten."""
+    second = dict(payload["record"])
+    flags = _flags(second)
+    second["flags"] = ";".join(flags + [f for f in ("target_ambiguous", flag) if f not in flags])
+    records[i] = second
+    if payload.get("geometry") is not None:
+        write_row_geometry(out, int(manifest["row"].iloc[i]), fp, second, payload)
 
 
 def rechoose_ambiguous(
@@ -98,26 +135,76 @@ def rechoose_ambiguous(
     records = list(records)
     todo = {i: sides for i, sides in _candidates(records).items()
             if fingerprints[i] is not None and _disagree(records[i], sides, fuse)}
-    shard_dir = Path(out) / SHARD_DIR
     taken = 0
     for i, sides in todo.items():
-        fp = hashlib.sha256(f"{fingerprints[i]}:runner-up".encode()).hexdigest()
-        path = shard_dir / f"{fp}.json"
-        payload = read_shard(path) if path.is_file() else None
-        if payload is None:
-            row = manifest.iloc[i].to_dict()
-            payload = measure_task(dataclasses.replace(make_task(row, fp), runner_up=True))
-            write_shard(shard_dir, payload)
+        fp, payload = _second_opinion(out, manifest, i, fingerprints[i], "runner-up", make_task, runner_up=True)
         second = dict(payload["record"])
         if second.get("status") != "ok" or _disagree(second, sides, fuse):
             continue
         # the runner-up's own choice is no close call; the row keeps that its first one was
-        flags = _flags(second)
-        second["flags"] = ";".join(flags + [f for f in ("target_ambiguous", RECHOSEN_FLAG) if f not in flags])
-        records[i] = second
+        _take(out, manifest, records, i, fp, payload, RECHOSEN_FLAG)
         taken += 1
-        if payload.get("geometry") is not None:
-            write_row_geometry(out, int(manifest["row"].iloc[i]), fp, second, payload)
     if todo:
         logger.info("ambiguous fronts that disagreed with their side view: %d; runner-up taken: %d", len(todo), taken)
     return records
+
+
+def _indistinct(records: Sequence[Mapping[str, Any]]) -> dict[int, list[Mapping[str, Any]]]:
+    """Row index of each view that failed as indistinct -> its plant's other measured views, where
+    these include one of the other kind (a front for a side, a side for a front)."""
+    measured: dict[str, list[tuple[int, Mapping[str, Any]]]] = {}
+    for i, rec in enumerate(records):
+        if rec.get("status") == "ok":
+            measured.setdefault(str(rec["plant_id"]), []).append((i, rec))
+    out = {}
+    for i, rec in enumerate(records):
+        if rec.get("status") != "ok" and INDISTINCT in str(rec.get("error") or ""):
+            others = [r for j, r in measured.get(str(rec["plant_id"]), []) if j != i]
+            if any(r.get("view") != rec.get("view") for r in others):
+                out[i] = others
+    return out
+
+
+def resolve_indistinct(
+    out: Path,
+    manifest: pd.DataFrame,
+    records: list[dict[str, Any]],
+    fingerprints: Sequence[str | None],
+    make_task: Callable[[Mapping[str, Any], str], MeasureTask],
+    *,
+    fuse: str,
+) -> list[dict[str, Any]]:
+    """The run's records with each view that failed as indistinct replaced by the one of its two closest
+    heads that alone agrees with the plant's other measured views (module docstring).
+
+    Parameters and returns as :func:`rechoose_ambiguous`; a replaced record is flagged
+    ``target_ambiguous`` and :data:`BY_OTHER_VIEW_FLAG`.
+    """
+    records = list(records)
+    todo = {i: others for i, others in _indistinct(records).items() if fingerprints[i] is not None}
+    taken = 0
+    for i, others in todo.items():
+        agreeing = []
+        for rank in (0, 1):
+            fp, payload = _second_opinion(out, manifest, i, str(fingerprints[i]), f"close-call:{rank}", make_task,
+                                          close_call=True, runner_up=bool(rank))
+            rec = payload["record"]
+            if rec.get("status") == "ok" and _agrees(rec, others, fuse):
+                agreeing.append((fp, payload))
+        if len(agreeing) == 1:
+            _take(out, manifest, records, i, *agreeing[0], BY_OTHER_VIEW_FLAG)
+            taken += 1
+    if todo:
+        logger.info("views that failed as indistinct beside a measured view: %d; settled by it: %d", len(todo), taken)
+    return records
+
+
+def _agrees(record: Mapping[str, Any], others: Sequence[Mapping[str, Any]], fuse: str) -> bool:
+    """Whether a plant's views, ``record`` among ``others``, fuse without ``views_disagree`` (the
+    fusion's test); a plant the fusion cannot fuse does not agree."""
+    views = [ViewMeasurement.from_dict(r) for r in [record, *others]]
+    try:
+        plant = measure.fuse_plant(views, fuse=fuse)
+    except SunkitError:
+        return False
+    return "views_disagree" not in plant.flags.split(";")

@@ -231,7 +231,8 @@ def run_measure(
     predict_cfg = predict or PredictConfig()
     if masks == "model":  # what the predictor does is part of each capture's result
         # the plant-level second opinion is not: a capture's shard is the same with it or without it
-        common["predict"] = {k: v for k, v in predict_cfg.to_dict().items() if k != "rechoose_ambiguous"}
+        common["predict"] = {k: v for k, v in predict_cfg.to_dict().items()
+                             if k not in ("rechoose_ambiguous", "resolve_indistinct")}
         common["device"] = device
     provenance = {
         "input_hashes": {"manifest": hash_files([samples_csv]), "captures": hashes},
@@ -284,10 +285,13 @@ def run_measure(
         )
 
     full = gather_records(out, manifest, records, fingerprints, transient, failed_record=failed_record)
-    if masks == "model" and predict_cfg.rechoose_ambiguous and predict_cfg.target == "central":
-        from sunkit.batch.rechoose import rechoose_ambiguous
+    if masks == "model" and predict_cfg.target == "central":
+        from sunkit.batch.rechoose import rechoose_ambiguous, resolve_indistinct
 
-        full = rechoose_ambiguous(out, manifest, full, fingerprints, make_task, fuse=fuse)
+        if predict_cfg.resolve_indistinct:
+            full = resolve_indistinct(out, manifest, full, fingerprints, make_task, fuse=fuse)
+        if predict_cfg.rechoose_ambiguous:
+            full = rechoose_ambiguous(out, manifest, full, fingerprints, make_task, fuse=fuse)
     views, plants = build_tables(full, manifest, fuse=fuse)
     write_tables(out, views, plants)  # views.csv, plants.csv, observations.csv
     provenance["extra"] = {

@@ -159,6 +159,13 @@ class PredictConfig:
         plant-level step: it does not change how one capture is segmented. On by default, chosen on
         a field and two default tuning sets (``benchmarks/field.md``, "The runner-up of an
         ambiguous front").
+    resolve_indistinct : bool
+        Where sunkit measures a plant's views: a view that failed because its target could not be told
+        apart from another head (a close call) is measured on each of the two heads, and the one that
+        alone agrees with the plant's other view replaces the failure (flags ``target_ambiguous`` and
+        ``target_by_other_view``; :func:`sunkit.batch.rechoose.resolve_indistinct`). A plant-level
+        step, before ``rechoose_ambiguous``. Off by default (``benchmarks/field.md``, "A close call
+        that the plant's other view settles").
     """
 
     imgsz: int | None = None
@@ -190,6 +197,7 @@ class PredictConfig:
     centre_look_deg: float = 0.0
     join_same_head: bool = True
     rechoose_ambiguous: bool = True
+    resolve_indistinct: bool = False
 
     def __post_init__(self) -> None:
         def put(name: str, value) -> None:  # normalise a field of the frozen instance
@@ -229,6 +237,7 @@ class PredictConfig:
         put("centre_look_deg", float(self.centre_look_deg))
         put("join_same_head", bool(self.join_same_head))
         put("rechoose_ambiguous", bool(self.rechoose_ambiguous))
+        put("resolve_indistinct", bool(self.resolve_indistinct))
         thr = np.asarray(self.mask_threshold, dtype=np.float64)
         if thr.ndim == 0 or thr.shape == (1,):  # one threshold for every class
             thr = np.full(self.num_classes, thr.reshape(-1)[0])

@@ -52,10 +52,13 @@ import numpy as np
 from sunkit.errors import MeasurementError, ValidationError
 from sunkit.seg.result import SegResult
 
-__all__ = ["HeadChoice", "TargetRule", "choose_head", "choose_runner_up", "choose_target", "distinct_heads",
-           "select_target_instances"]
+__all__ = ["INDISTINCT", "HeadChoice", "TargetRule", "choose_head", "choose_runner_up", "choose_target",
+           "distinct_heads", "select_target_instances"]
 
 SURFACE, EDGE = 0, 1
+
+INDISTINCT = "target head cannot be told apart"
+"""How the error of a capture whose two most central heads cost about the same begins."""
 
 
 @dataclass(frozen=True)
@@ -313,7 +316,7 @@ def choose_head(first: SegResult, depth_mm: np.ndarray, fx: float, fy: float, cx
     margin = plausible[1][0] - best_cost if len(plausible) > 1 else float("inf")
     if margin < rule.indistinct_deg:
         raise MeasurementError(
-            f"target head cannot be told apart: {len(plausible)} heads of plausible size, the two most "
+            f"{INDISTINCT}: {len(plausible)} heads of plausible size, the two most "
             f"central within {margin:.1f} deg of each other (indistinct below {rule.indistinct_deg} deg)")
     own = next(m for i, _, m in groups if i == best)
     return HeadChoice(best, len(heads), len(plausible), margin < rule.ambiguous_deg, float(margin),

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# The judging of candidate R, a close call that the plant's other view settles (benchmarks/field.md,
+# "A close call that the plant's other view settles"): sets renders its eight sets, score scores each
+# with the shipped pair without R (base) and resumes that run with R (cand: only the second opinions
+# are measured), compare writes the paired tables its rule reads.
+# Usage: benchmarks/run_resolve.sh sets|score|compare   (runs under $RUNS, default runs/resolve)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PY:-.venv/bin/python}
+RUNS=${RUNS:-runs/resolve}
+export OMP_NUM_THREADS=1
+source benchmarks/judging.sh
+FIELD="field_tune38 field_tune39 field_tune40 field_tune41"
+DEFAULT="default_tune32 default_tune33 default_tune34 default_tune35"
+case "$1" in
+  sets)
+    render_sets field field_tune38:1188 field_tune39:1198 field_tune40:1208 field_tune41:1218
+    render_sets default default_tune32:1199 default_tune33:1209 default_tune34:1219 default_tune35:1229 ;;
+  score)
+    for s in $FIELD $DEFAULT; do
+      $PY benchmarks/eval_field.py "data/$s" --out "$RUNS/base/$s" --masks model --targets central --threads 1 \
+        --no-resolve-indistinct
+      if [ ! -f "$RUNS/cand/$s/summary.json" ]; then
+        rm -rf "$RUNS/cand/$s" && mkdir -p "$RUNS/cand" && cp -r "$RUNS/base/$s" "$RUNS/cand/$s"
+        $PY -m sunkit.cli measure "data/$s/samples.csv" --masks model --target central --threads 1 --no-report \
+          --quiet --out "$RUNS/cand/$s/model_central" --resume --resolve-indistinct
+        rm "$RUNS/cand/$s/summary.json"
+        $PY benchmarks/eval_field.py "data/$s" --out "$RUNS/cand/$s" --masks model --targets central
+      fi
+    done ;;
+  compare)
+    paired_tables R "$RUNS/base" "$RUNS/cand" benchmarks/results/field/resolve_indistinct "$FIELD" "$DEFAULT" ;;
+esac
