@@ -24,11 +24,12 @@ sysdeps:
 	  fi; \
 	fi
 
+# pip keeps no wheel cache: on a fresh machine the environment alone takes about 3.6 GB of disk
 $(STAMP): environment.lock pyproject.toml
 	@$(MAKE) -s sysdeps
 	@if [ ! -x $(PY) ]; then $(PYTHON) -m venv $(VENV); fi
 	@rm -f $(VENV)/.stamp-*
-	$(PY) -m pip install -q -r environment.lock
+	$(PY) -m pip install -q --no-cache-dir -r environment.lock
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
 	@touch $(STAMP)
 

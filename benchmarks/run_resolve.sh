@@ -2,8 +2,10 @@
 # The judging of candidate R, a close call that the plant's other view settles (benchmarks/field.md,
 # "A close call that the plant's other view settles"): sets renders its eight sets, score scores each
 # with the shipped pair without R (base) and resumes that run with R (cand: only the second opinions
-# are measured), compare writes the paired tables its rule reads.
-# Usage: benchmarks/run_resolve.sh sets|score|compare   (runs under $RUNS, default runs/resolve)
+# are measured), compare writes the paired tables its rule reads; cards scores the two benchmark cards
+# the same way, once, after R was adopted (runs under $RUNS/cards), and writes their tables.
+# Usage: benchmarks/run_resolve.sh sets|score|compare|cards   (runs under $RUNS, default runs/resolve;
+#        score scores the sets in $SETS, default all eight)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -17,7 +19,7 @@ case "$1" in
     render_sets field field_tune38:1188 field_tune39:1198 field_tune40:1208 field_tune41:1218
     render_sets default default_tune32:1199 default_tune33:1209 default_tune34:1219 default_tune35:1229 ;;
   score)
-    for s in $FIELD $DEFAULT; do
+    for s in ${SETS:-$FIELD $DEFAULT}; do
       $PY benchmarks/eval_field.py "data/$s" --out "$RUNS/base/$s" --masks model --targets central --threads 1 \
         --no-resolve-indistinct
       if [ ! -f "$RUNS/cand/$s/summary.json" ]; then
@@ -30,4 +32,8 @@ case "$1" in
     done ;;
   compare)
     paired_tables R "$RUNS/base" "$RUNS/cand" benchmarks/results/field/resolve_indistinct "$FIELD" "$DEFAULT" ;;
+  cards)
+    RUNS=$RUNS/cards SETS="field_benchmark benchmark" benchmarks/run_resolve.sh score
+    paired_tables R "$RUNS/cards/base" "$RUNS/cards/cand" benchmarks/results/field/resolve_indistinct_card \
+      field_benchmark benchmark ;;
 esac

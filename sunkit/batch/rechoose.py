@@ -14,8 +14,9 @@ A view that failed because its two most central heads cost about the same ("targ
 told apart", :data:`sunkit.seg.target.INDISTINCT`) may be settled by the plant's other view in the
 same way: :func:`resolve_indistinct` measures it on each of the two heads and takes the one that,
 alone of the two, agrees with the plant's other measured views, flagged ``target_by_other_view``
-beside ``target_ambiguous``. ``PredictConfig.resolve_indistinct`` switches it on (``benchmarks/field.md``,
-"A close call that the plant's other view settles"); it runs before the runner-up step.
+beside ``target_ambiguous``. ``PredictConfig.resolve_indistinct`` switches it on, as it is by default
+(``benchmarks/field.md``, "A close call that the plant's other view settles"); it runs before the
+runner-up step.
 
 Each second measurement is a shard of its own (the capture's fingerprint and ``runner-up``, or
 ``close-call:0`` / ``close-call:1``), so a resumed run reads it back instead of measuring it again.

@@ -164,8 +164,8 @@ class PredictConfig:
         apart from another head (a close call) is measured on each of the two heads, and the one that
         alone agrees with the plant's other view replaces the failure (flags ``target_ambiguous`` and
         ``target_by_other_view``; :func:`sunkit.batch.rechoose.resolve_indistinct`). A plant-level
-        step, before ``rechoose_ambiguous``. Off by default (``benchmarks/field.md``, "A close call
-        that the plant's other view settles").
+        step, before ``rechoose_ambiguous``. On by default, chosen on four field and four default
+        tuning sets (``benchmarks/field.md``, "A close call that the plant's other view settles").
     """
 
     imgsz: int | None = None
@@ -197,7 +197,7 @@ class PredictConfig:
     centre_look_deg: float = 0.0
     join_same_head: bool = True
     rechoose_ambiguous: bool = True
-    resolve_indistinct: bool = False
+    resolve_indistinct: bool = True
 
     def __post_init__(self) -> None:
         def put(name: str, value) -> None:  # normalise a field of the frozen instance
