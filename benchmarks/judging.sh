@@ -1,4 +1,8 @@
-# Sourced by the judging scripts (run_fieldmix2.sh, run_b32_paired.sh); needs $PY.
+# Sourced by the judging scripts (run_fieldmix2.sh, run_b32_paired.sh, run_resolve.sh) from the
+# repository root: the Python that runs the benchmarks ($PY, default the project's .venv) and one
+# OpenMP thread for every process they start.
+PY=${PY:-.venv/bin/python}
+export OMP_NUM_THREADS=1
 # render_sets PROFILE SET:SEED...: each set data/SET of 160 plants (sunkit synth --profile PROFILE,
 # default or field) that is not rendered yet.
 render_sets() {

@@ -13,9 +13,7 @@
 #        (runs under $RUNS, default runs/b32p)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-PY=${PY:-.venv/bin/python}
 RUNS=${RUNS:-runs/b32p}
-export OMP_NUM_THREADS=1
 source benchmarks/judging.sh
 DEFAULT="default_tune18 default_tune19 default_tune20 default_tune21"
 FIELD="field_tune27 field_tune28 field_tune29 field_tune30"

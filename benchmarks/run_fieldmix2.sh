@@ -9,9 +9,7 @@
 #        sets3|judge3-base|judge3-pair|compare3   (scoring runs under $RUNS, default runs/fm2)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-PY=${PY:-.venv/bin/python}
 RUNS=${RUNS:-runs/fm2}  # where the scoring runs go
-export OMP_NUM_THREADS=1
 source benchmarks/judging.sh
 FIELD="field_tune18 field_tune19 field_tune20"
 DEFAULT="default_tune8 default_tune9"

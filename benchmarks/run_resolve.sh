@@ -8,9 +8,7 @@
 #        score scores the sets in $SETS, default all eight)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-PY=${PY:-.venv/bin/python}
 RUNS=${RUNS:-runs/resolve}
-export OMP_NUM_THREADS=1
 source benchmarks/judging.sh
 FIELD="field_tune38 field_tune39 field_tune40 field_tune41"
 DEFAULT="default_tune32 default_tune33 default_tune34 default_tune35"
