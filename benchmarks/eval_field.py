@@ -3,7 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/eval_field.py DATA --out DIR [--masks model labels] [--targets top central]
-        [--threads 1] [--edge-weights PT] [--weights PT] [--config YAML] [--samples CSV] [--[no-]centre-look] [--centre-look-deg DEG] [--[no-]join-same-head] [--[no-]rechoose-ambiguous] [--[no-]resolve-indistinct] [--edge-crop-scales S ...] [--edge-crop-fusion F] [--[no-]edge-crop-flip] [--zoom-margin-variants M ...] [--[no-]edge-with-main]
+        [--threads 1] [--edge-weights PT] [--weights PT] [--config YAML] [--samples CSV] [--[no-]centre-look] [--centre-look-deg DEG] [--[no-]join-same-head] [--[no-]rechoose-ambiguous] [--[no-]rechoose-ambiguous-side] [--[no-]resolve-indistinct] [--edge-crop-scales S ...] [--edge-crop-fusion F] [--[no-]edge-crop-flip] [--zoom-margin-variants M ...] [--[no-]edge-with-main]
 
 For each mask source and (with model masks) each ``PredictConfig.target``, runs ``sunkit measure
 DATA/samples.csv --masks M [--target T] --out DIR/M_T`` and scores ``plants.csv`` against
@@ -96,6 +96,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="PredictConfig.centre_look (model masks; default: the predictor's)")
     p.add_argument("--rechoose-ambiguous", action=argparse.BooleanOptionalAction, default=None,
                    help="PredictConfig.rechoose_ambiguous (model masks; default: the predictor's)")
+    p.add_argument("--rechoose-ambiguous-side", action=argparse.BooleanOptionalAction, default=None,
+                   help="PredictConfig.rechoose_ambiguous_side (model masks; default: the predictor's)")
     p.add_argument("--resolve-indistinct", action=argparse.BooleanOptionalAction, default=None,
                    help="PredictConfig.resolve_indistinct (model masks; default: the predictor's)")
     p.add_argument("--edge-crop-scales", nargs="+", default=None, metavar="S",
@@ -127,6 +129,7 @@ def main(argv: list[str] | None = None) -> int:
                     cmd += ["--weights", ns.weights] if ns.weights else []
                     for flag, on in (("centre-look", ns.centre_look), ("join-same-head", ns.join_same_head),
                                      ("rechoose-ambiguous", ns.rechoose_ambiguous),
+                                     ("rechoose-ambiguous-side", ns.rechoose_ambiguous_side),
                                      ("resolve-indistinct", ns.resolve_indistinct),
                                      ("edge-with-main", ns.edge_with_main)):
                         cmd += [] if on is None else [f"--{flag}" if on else f"--no-{flag}"]

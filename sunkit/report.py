@@ -91,8 +91,8 @@ FLAG_TEXT = {
     "views_disagree": ("the front and side diameters disagree far beyond their uncertainty: the front view's is "
                        "used unless its outline is partly hidden (an elongated ellipse), then the larger"),
     "target_ambiguous": "the image showed several heads and two were about as likely to be the plant measured",
-    "target_rechosen": ("the first choice of head disagreed with the side view; the runner-up, which agrees with "
-                        "it, was measured instead"),
+    "target_rechosen": ("the first choice of head disagreed with the plant's other view; the runner-up, which "
+                        "agrees with it, was measured instead"),
     "target_by_other_view": ("the image showed two heads about as likely to be the plant; the one whose diameter "
                              "alone agrees with the plant's other view was measured"),
     "edge_crops_median": "the side view was measured once per edge crop; the measurement of median thickness is shown",

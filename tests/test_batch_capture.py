@@ -160,16 +160,17 @@ def test_the_plant_level_second_opinion_is_not_part_of_a_captures_fingerprint(da
     weights.write_bytes(b"not really weights")
     out = tmp_path / "out"
     run_measure(dataset, out, progress=False, masks="model", weights=weights,
-                predict=PredictConfig(rechoose_ambiguous=False, resolve_indistinct=False))
+                predict=PredictConfig(rechoose_ambiguous=False, rechoose_ambiguous_side=False, resolve_indistinct=False))
     seen = []
-    monkeypatch.setattr(rechoose, "rechoose_ambiguous", lambda out, manifest, full, *a, **k: seen.append("r") or full)
+    monkeypatch.setattr(rechoose, "rechoose_ambiguous",
+                        lambda out, manifest, full, *a, **k: seen.append(k.get("view", "front")) or full)
     monkeypatch.setattr(rechoose, "resolve_indistinct", lambda out, manifest, full, *a, **k: seen.append("i") or full)
     calls = []
     real = capture._capture_masks
     monkeypatch.setattr(capture, "_capture_masks", lambda *a, **k: calls.append(1) or real(*a, **k))
     run_measure(dataset, out, progress=False, masks="model", weights=weights, resume=True,
-                predict=PredictConfig(rechoose_ambiguous=True, resolve_indistinct=True))
-    assert calls == [] and seen == ["i", "r"]  # every capture reused; the plant-level steps ran, in order
+                predict=PredictConfig(rechoose_ambiguous=True, rechoose_ambiguous_side=True, resolve_indistinct=True))
+    assert calls == [] and seen == ["i", "front", "side"]  # every capture reused; the plant-level steps ran, in order
     record = json.loads((out / "provenance.json").read_text())
     assert record["parameters"]["predict_config"]["rechoose_ambiguous"] is True
     assert record["parameters"]["predict_config"]["resolve_indistinct"] is True

@@ -68,3 +68,28 @@ def test_a_runner_up_that_disagrees_too_leaves_the_first_choice(run):
     got = rechoose.rechoose_ambiguous(out, manifest, records, fps, _task, fuse="front")
     assert len(calls) == 1 and got == records
     assert not (out / "geometry").exists()
+
+
+def test_the_side_step_measures_an_ambiguous_side_that_disagrees_with_the_front(tmp_path, monkeypatch):
+    records = [_rec("p1", "front", 200.0), _rec("p1", "side", 120.0, "target_ambiguous"),
+               _rec("p2", "front", 200.0), _rec("p2", "side", 120.0),  # disagrees, but no close call
+               _rec("p3", "front", 120.0, "target_ambiguous"), _rec("p3", "side", 199.0, "target_ambiguous")]
+    manifest = pd.DataFrame({"row": range(1, 7), "plant_id": [r["plant_id"] for r in records],
+                             "view": [r["view"] for r in records]})
+    (tmp_path / SHARD_DIR).mkdir()
+    calls = []
+
+    def fake_measure(task):
+        calls.append(task)
+        rec = _rec(task.plant_id, task.view, 199.0)
+        return {"schema": SHARD_SCHEMA, "fingerprint": task.fingerprint, "row": task.row,
+                "plant_id": task.plant_id, "view": task.view, "record": rec, "traceback": None, "geometry": None}
+
+    monkeypatch.setattr(rechoose, "measure_task", fake_measure)
+    fps = [f"fp{i}" for i in range(6)]
+    got = rechoose.rechoose_ambiguous(tmp_path, manifest, records, fps, _task, fuse="front", view="side")
+    # p3's side disagrees with its front too, but only sides are measured again: p1's and p3's
+    assert [(t.plant_id, t.view, t.runner_up) for t in calls] == [("p1", "side", True), ("p3", "side", True)]
+    assert got[1]["diameter_mm"] == 199.0 and got[1]["flags"].split(";") == ["target_ambiguous", rechoose.RECHOSEN_FLAG]
+    assert got[5] == records[5]  # its runner-up (199 mm) disagrees with the 120 mm front as well
+    assert got[2:5] == records[2:5] and got[0] == records[0]

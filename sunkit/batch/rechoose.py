@@ -45,7 +45,7 @@ __all__ = ["BY_OTHER_VIEW_FLAG", "RECHOSEN_FLAG", "rechoose_ambiguous", "resolve
 logger = logging.getLogger(__name__)
 
 RECHOSEN_FLAG = "target_rechosen"
-"""Flag of a front view measured on the runner-up head because the first choice disagreed with the side."""
+"""Flag of a view measured on the runner-up head because the first choice disagreed with the plant's other view."""
 
 BY_OTHER_VIEW_FLAG = "target_by_other_view"
 """Flag of a view whose close call was settled by the plant's other view (:func:`resolve_indistinct`)."""
@@ -55,9 +55,9 @@ def _flags(record: Mapping[str, Any]) -> list[str]:
     return [f for f in str(record.get("flags") or "").split(";") if f]
 
 
-def _disagree(front: Mapping[str, Any], sides: Sequence[Mapping[str, Any]], fuse: str) -> bool:
-    """Whether a front record's diameter disagrees with the plant's side records (the fusion's test)."""
-    views = [ViewMeasurement.from_dict(r) for r in [front, *sides]]
+def _disagree(record: Mapping[str, Any], others: Sequence[Mapping[str, Any]], fuse: str) -> bool:
+    """Whether a record's diameter disagrees with the plant's records of the other view (the fusion's test)."""
+    views = [ViewMeasurement.from_dict(r) for r in [record, *others]]
     try:
         plant = measure.fuse_plant(views, fuse=fuse)
     except SunkitError:
@@ -65,15 +65,16 @@ def _disagree(front: Mapping[str, Any], sides: Sequence[Mapping[str, Any]], fuse
     return "views_disagree" in plant.flags.split(";")
 
 
-def _candidates(records: Sequence[Mapping[str, Any]]) -> dict[int, list[Mapping[str, Any]]]:
-    """Row index of each measured front view flagged ``target_ambiguous`` -> its plant's measured side views."""
-    sides: dict[str, list[Mapping[str, Any]]] = {}
+def _candidates(records: Sequence[Mapping[str, Any]], view: str) -> dict[int, list[Mapping[str, Any]]]:
+    """Row index of each measured ``view`` view flagged ``target_ambiguous`` -> its plant's measured views
+    of the other kind."""
+    others: dict[str, list[Mapping[str, Any]]] = {}
     for rec in records:
-        if rec.get("view") == "side" and rec.get("status") == "ok":
-            sides.setdefault(str(rec["plant_id"]), []).append(rec)
-    return {i: sides[str(rec["plant_id"])] for i, rec in enumerate(records)
-            if rec.get("view") == "front" and rec.get("status") == "ok" and "target_ambiguous" in _flags(rec)
-            and str(rec["plant_id"]) in sides}
+        if rec.get("view") not in (view, None) and rec.get("status") == "ok":
+            others.setdefault(str(rec["plant_id"]), []).append(rec)
+    return {i: others[str(rec["plant_id"])] for i, rec in enumerate(records)
+            if rec.get("view") == view and rec.get("status") == "ok" and "target_ambiguous" in _flags(rec)
+            and str(rec["plant_id"]) in others}
 
 
 def _second_opinion(out: Path, manifest: pd.DataFrame, i: int, fingerprint: str, tag: str,
@@ -110,8 +111,10 @@ def rechoose_ambiguous(
     make_task: Callable[[Mapping[str, Any], str], MeasureTask],
     *,
     fuse: str,
+    view: str = "front",
 ) -> list[dict[str, Any]]:
-    """The run's records with each disagreeing ambiguous front replaced by its runner-up where that agrees.
+    """The run's records with each disagreeing ambiguous ``view`` view (front, or side) replaced by its
+    runner-up where that agrees with the plant's other view.
 
     Parameters
     ----------
@@ -127,6 +130,9 @@ def rechoose_ambiguous(
         ``(manifest row, fingerprint) -> MeasureTask`` of the run.
     fuse : str, keyword-only
         The run's fusion rule.
+    view : {"front", "side"}, keyword-only
+        Which views are measured again (``PredictConfig.rechoose_ambiguous`` for fronts,
+        ``rechoose_ambiguous_side`` for side views).
 
     Returns
     -------
@@ -134,19 +140,20 @@ def rechoose_ambiguous(
         ``records``, with the rows whose runner-up was taken replaced (the list is a copy).
     """
     records = list(records)
-    todo = {i: sides for i, sides in _candidates(records).items()
-            if fingerprints[i] is not None and _disagree(records[i], sides, fuse)}
+    todo = {i: others for i, others in _candidates(records, view).items()
+            if fingerprints[i] is not None and _disagree(records[i], others, fuse)}
     taken = 0
-    for i, sides in todo.items():
+    for i, others in todo.items():
         fp, payload = _second_opinion(out, manifest, i, fingerprints[i], "runner-up", make_task, runner_up=True)
         second = dict(payload["record"])
-        if second.get("status") != "ok" or _disagree(second, sides, fuse):
+        if second.get("status") != "ok" or _disagree(second, others, fuse):
             continue
         # the runner-up's own choice is no close call; the row keeps that its first one was
         _take(out, manifest, records, i, fp, payload, RECHOSEN_FLAG)
         taken += 1
     if todo:
-        logger.info("ambiguous fronts that disagreed with their side view: %d; runner-up taken: %d", len(todo), taken)
+        logger.info("ambiguous %s views that disagreed with the plant's other view: %d; runner-up taken: %d",
+                    view, len(todo), taken)
     return records
 
 

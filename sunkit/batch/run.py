@@ -232,7 +232,7 @@ def run_measure(
     if masks == "model":  # what the predictor does is part of each capture's result
         # the plant-level second opinion is not: a capture's shard is the same with it or without it
         common["predict"] = {k: v for k, v in predict_cfg.to_dict().items()
-                             if k not in ("rechoose_ambiguous", "resolve_indistinct")}
+                             if k not in ("rechoose_ambiguous", "rechoose_ambiguous_side", "resolve_indistinct")}
         common["device"] = device
     provenance = {
         "input_hashes": {"manifest": hash_files([samples_csv]), "captures": hashes},
@@ -292,6 +292,8 @@ def run_measure(
             full = resolve_indistinct(out, manifest, full, fingerprints, make_task, fuse=fuse)
         if predict_cfg.rechoose_ambiguous:
             full = rechoose_ambiguous(out, manifest, full, fingerprints, make_task, fuse=fuse)
+        if predict_cfg.rechoose_ambiguous_side:
+            full = rechoose_ambiguous(out, manifest, full, fingerprints, make_task, fuse=fuse, view="side")
     views, plants = build_tables(full, manifest, fuse=fuse)
     write_tables(out, views, plants)  # views.csv, plants.csv, observations.csv
     provenance["extra"] = {

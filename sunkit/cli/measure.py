@@ -24,6 +24,7 @@ from sunkit.cli.seg_options import (
     JoinSameHead,
     MaskThreshold,
     RechooseAmbiguous,
+    RechooseAmbiguousSide,
     Refiner,
     ResolveIndistinct,
     Target,
@@ -63,6 +64,7 @@ def measure(
     centre_look_deg: CentreLookDeg = None,
     join_same_head: JoinSameHead = None,
     rechoose_ambiguous: RechooseAmbiguous = None,
+    rechoose_ambiguous_side: RechooseAmbiguousSide = None,
     resolve_indistinct: ResolveIndistinct = None,
     device: Device = "cpu",
     workers: Annotated[int, typer.Option("--workers", min=1, help="Parallel worker processes (Dask). Default: 1, "
@@ -86,7 +88,8 @@ def measure(
     seg = {"conf": conf, "zoom": zoom, "flip_tta": flip_tta, "mask_threshold": mask_threshold,
            "refiner": refiner, "edge_weights": edge_weights, "backend": backend, "target": target,
            "centre_look": centre_look, "centre_look_deg": centre_look_deg, "join_same_head": join_same_head,
-           "rechoose_ambiguous": rechoose_ambiguous, "resolve_indistinct": resolve_indistinct,
+           "rechoose_ambiguous": rechoose_ambiguous, "rechoose_ambiguous_side": rechoose_ambiguous_side,
+           "resolve_indistinct": resolve_indistinct,
            "edge_crop_scales": edge_crop_scales,
            "edge_crop_fusion": edge_crop_fusion, "edge_crop_flip": edge_crop_flip,
            "zoom_margin_variants": zoom_margin_variants, "edge_with_main": edge_with_main}

@@ -77,6 +77,11 @@ RechooseAmbiguous = Annotated[bool | None, typer.Option(
     "--rechoose-ambiguous/--no-rechoose-ambiguous", help="With --target central, measure a front view whose "
     "target was a close call again on the runner-up head when its diameter disagrees with the side view's, and "
     f"keep that when the views then agree. Default: {'on' if _D.rechoose_ambiguous else 'off'}.")]
+RechooseAmbiguousSide = Annotated[bool | None, typer.Option(
+    "--rechoose-ambiguous-side/--no-rechoose-ambiguous-side", help="With --target central, the same for side "
+    "views: measure a side view whose target was a close call again on the runner-up head when its diameter "
+    f"disagrees with the front's, and keep that when they then agree. Default: "
+    f"{'on' if _D.rechoose_ambiguous_side else 'off'}.")]
 ResolveIndistinct = Annotated[bool | None, typer.Option(
     "--resolve-indistinct/--no-resolve-indistinct", help="With --target central, measure a view whose target "
     "could not be told apart from another head on each of the two, and keep the one that alone agrees with the "
@@ -91,7 +96,8 @@ def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_
                    edge_weights: str | None = None, backend: str | None = None,
                    target: str | None = None, centre_look: bool | None = None,
                    centre_look_deg: float | None = None, join_same_head: bool | None = None,
-                   rechoose_ambiguous: bool | None = None, resolve_indistinct: bool | None = None,
+                   rechoose_ambiguous: bool | None = None, rechoose_ambiguous_side: bool | None = None,
+                   resolve_indistinct: bool | None = None,
                    edge_crop_scales: list[float] | None = None, edge_crop_fusion: str | None = None,
                    edge_crop_flip: bool | None = None,
                    zoom_margin_variants: list[float] | None = None,
@@ -108,7 +114,8 @@ def predict_config(*, conf: float | None = None, zoom: bool | None = None, flip_
                "mask_threshold": tuple(mask_threshold) if mask_threshold else None, "refiner": refiner,
                "edge_weights": edge_weights, "backend": backend, "target": target, "centre_look": centre_look,
                "centre_look_deg": centre_look_deg, "join_same_head": join_same_head,
-               "rechoose_ambiguous": rechoose_ambiguous, "resolve_indistinct": resolve_indistinct,
+               "rechoose_ambiguous": rechoose_ambiguous, "rechoose_ambiguous_side": rechoose_ambiguous_side,
+               "resolve_indistinct": resolve_indistinct,
                "edge_crop_scales": tuple(edge_crop_scales) if edge_crop_scales else None,
                "edge_crop_fusion": edge_crop_fusion, "edge_crop_flip": edge_crop_flip,
                "zoom_margin_variants": tuple(zoom_margin_variants) if zoom_margin_variants else None,

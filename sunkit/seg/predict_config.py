@@ -159,6 +159,11 @@ class PredictConfig:
         plant-level step: it does not change how one capture is segmented. On by default, chosen on
         a field and two default tuning sets (``benchmarks/field.md``, "The runner-up of an
         ambiguous front").
+    rechoose_ambiguous_side : bool
+        The same for side views: a side view whose target was a close call and whose diameter
+        disagrees with the front's is measured again on the runner-up head, which replaces it when
+        it then agrees with the front (flag ``target_rechosen``); after the fronts' step. Off by
+        default (``benchmarks/field.md``, "The runner-up of an ambiguous side view").
     resolve_indistinct : bool
         Where sunkit measures a plant's views: a view that failed because its target could not be told
         apart from another head (a close call) is measured on each of the two heads, and the one that
@@ -197,6 +202,7 @@ class PredictConfig:
     centre_look_deg: float = 0.0
     join_same_head: bool = True
     rechoose_ambiguous: bool = True
+    rechoose_ambiguous_side: bool = False
     resolve_indistinct: bool = True
 
     def __post_init__(self) -> None:
@@ -237,6 +243,7 @@ class PredictConfig:
         put("centre_look_deg", float(self.centre_look_deg))
         put("join_same_head", bool(self.join_same_head))
         put("rechoose_ambiguous", bool(self.rechoose_ambiguous))
+        put("rechoose_ambiguous_side", bool(self.rechoose_ambiguous_side))
         put("resolve_indistinct", bool(self.resolve_indistinct))
         thr = np.asarray(self.mask_threshold, dtype=np.float64)
         if thr.ndim == 0 or thr.shape == (1,):  # one threshold for every class
