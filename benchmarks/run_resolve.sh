@@ -7,8 +7,13 @@
 # Then candidate S, the runner-up of an ambiguous side view ("The runner-up of an ambiguous side
 # view"): s-sets-field and s-sets-default render its sets, s-score scores them the same way (base
 # without S, cand resumed with it; runs under $RUNS/s), s-compare writes its tables.
-# Usage: benchmarks/run_resolve.sh sets|score|compare|cards|s-sets-field|s-sets-default|s-score|s-compare
-#        (runs under $RUNS, default runs/resolve; score and s-score score the sets in $SETS, default all eight)
+# Then candidate F, no thickness from two views more than half apart ("Two views more than half
+# apart: whose thickness is it?"): f-sets-field and f-sets-default render its sets, f-score measures
+# them once (model and label masks; runs under $RUNS/f), f-judge fuses their views both ways.
+# Usage: benchmarks/run_resolve.sh sets|score|compare|cards|s-sets-field|s-sets-default|s-score|s-compare|
+#        f-sets-field|f-sets-default|f-score|f-judge
+#        (runs under $RUNS, default runs/resolve; score, s-score and f-score score the sets in $SETS,
+#        default all eight)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${RUNS:-runs/resolve}
@@ -17,6 +22,8 @@ FIELD="field_tune38 field_tune39 field_tune40 field_tune41"
 DEFAULT="default_tune32 default_tune33 default_tune34 default_tune35"
 S_FIELD="field_tune42 field_tune43 field_tune44 field_tune45"
 S_DEFAULT="default_tune36 default_tune37 default_tune38 default_tune39"
+F_FIELD="field_tune46 field_tune47 field_tune48 field_tune49"
+F_DEFAULT="default_tune40 default_tune41 default_tune42 default_tune43"
 score() {  # score NAME_OFF NAME_ON SET...: SET scored without --NAME, then that run resumed with it
   local off=$1 on=$2 s
   shift 2
@@ -52,4 +59,22 @@ case "$1" in
     RUNS=$RUNS/s score no-rechoose-ambiguous-side rechoose-ambiguous-side ${SETS:-$S_FIELD $S_DEFAULT} ;;
   s-compare)
     paired_tables S "$RUNS/s/base" "$RUNS/s/cand" benchmarks/results/field/rechoose_side "$S_FIELD" "$S_DEFAULT" ;;
+  f-sets-field)
+    render_sets field field_tune46:1268 field_tune47:1278 field_tune48:1288 field_tune49:1298 ;;
+  f-sets-default)
+    render_sets default default_tune40:1279 default_tune41:1289 default_tune42:1299 default_tune43:1309 ;;
+  f-score)
+    for s in ${SETS:-$F_FIELD $F_DEFAULT}; do
+      $PY benchmarks/eval_field.py "data/$s" --out "$RUNS/f/$s" --masks model labels --targets central --threads 1
+    done ;;
+  f-judge)  # each group's views fused without and with F (refuse.py), model and label masks
+    for kind in field default; do
+      [ $kind = field ] && sets=$F_FIELD || sets=$F_DEFAULT
+      for masks in model_central labels; do
+        args=()
+        for s in $sets; do args+=("$RUNS/f/$s/$masks" "data/$s/truth.csv"); done
+        $PY benchmarks/refuse.py "${args[@]}" --withhold-far-apart 0.5 \
+          > "benchmarks/results/field/far_apart_${masks%_central}_$kind.md"
+      done
+    done ;;
 esac
