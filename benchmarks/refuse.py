@@ -5,6 +5,7 @@ Usage::
     .venv/bin/python benchmarks/refuse.py RUN TRUTH_CSV [RUN TRUTH_CSV ...] --disagree-rule larger front
     .venv/bin/python benchmarks/refuse.py RUN TRUTH_CSV [RUN TRUTH_CSV ...] --withhold-ambiguous
     .venv/bin/python benchmarks/refuse.py RUN TRUTH_CSV [RUN TRUTH_CSV ...] --withhold-larger-side
+    .venv/bin/python benchmarks/refuse.py RUN TRUTH_CSV [RUN TRUTH_CSV ...] --withhold-far-apart 0.5
 
 ``RUN`` is the output folder of ``sunkit measure`` (its ``views.csv`` and ``provenance.json``).
 Each plant's views (``views.csv``, values as written: 0.01 mm) go through
@@ -15,7 +16,8 @@ runs together (``benchmarks/field.md``, "Two views that disagree on field scenes
 ``fuse_plant(withhold_ambiguous=True)`` (``benchmarks/field.md``, "A close call that nothing
 confirms"). ``--withhold-larger-side`` fuses every run without and with
 ``fuse_plant(withhold_larger_side=True)`` and adds the thickness columns (``benchmarks/field.md``,
-"A side view larger than its front").
+"A side view larger than its front"). ``--withhold-far-apart FRAC`` the same with
+``fuse_plant(withhold_far_apart=FRAC)`` (``benchmarks/field.md``, "Two views more than half apart").
 """
 
 from __future__ import annotations
@@ -57,6 +59,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="compare withhold_ambiguous off and on (the default disagree rule) instead")
     ap.add_argument("--withhold-larger-side", action="store_true",
                     help="compare withhold_larger_side off and on (the default disagree rule), thickness included")
+    ap.add_argument("--withhold-far-apart", type=float, default=None, metavar="FRAC",
+                    help="compare withhold_far_apart None and FRAC (the default disagree rule), thickness included")
     args = ap.parse_args(argv)
     if len(args.pairs) % 2:
         ap.error("give RUN TRUTH_CSV pairs")
@@ -65,7 +69,10 @@ def main(argv: list[str] | None = None) -> int:
     runs = [(Path(a), Path(b)) for a, b in zip(args.pairs[::2], args.pairs[1::2], strict=True)]
     cols = ["diameter_mape", "diameter_r2", "diameter_coverage", "diameter_off_15pct", "diameter_off_15pct_unflagged",
             "diameter_worst_pct"]
-    if args.withhold_larger_side:
+    if args.withhold_far_apart is not None:
+        cols += ["thickness_mape", "thickness_r2", "thickness_coverage"]
+        settings = [(f"withhold_far_apart={v}", {"withhold_far_apart": v}) for v in (None, args.withhold_far_apart)]
+    elif args.withhold_larger_side:
         cols += ["thickness_mape", "thickness_r2", "thickness_coverage"]
         settings = [(f"withhold_larger_side={on}", {"withhold_larger_side": on}) for on in (False, True)]
     elif args.withhold_ambiguous:

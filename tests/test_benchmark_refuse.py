@@ -31,6 +31,8 @@ def test_refuse_reproduces_the_runs_own_plants_and_follows_the_rule_asked_for(tm
         assert np.allclose(refuse(tmp_path / "m", disagree_rule=rule)["diameter_mm"], plants["diameter_mm"], atol=0.01)
     withheld = refuse(tmp_path / "m", withhold_larger_side=True)  # and no side view larger than its front
     assert np.allclose(withheld["thickness_mm"], plants["thickness_mm"], atol=0.01, equal_nan=True)
+    far = refuse(tmp_path / "m", withhold_far_apart=0.5)  # nor views more than half apart
+    assert np.allclose(far["thickness_mm"], plants["thickness_mm"], atol=0.01, equal_nan=True)
 
 
 def test_crop_mix_takes_the_first_rows_of_each_set_with_paths_relative_to_the_mix(tmp_path):

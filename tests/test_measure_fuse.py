@@ -82,3 +82,21 @@ def test_fuse_plant_withholds_the_thickness_of_a_side_view_larger_than_its_front
     hidden = ViewMeasurement("p1", "front", diameter_mm=200.0, diameter_u_mm=2.0, outline_visible_arc=0.3)
     pm = fuse_plant([hidden, wide], fuse="front", withhold_larger_side=True)
     assert pm.diameter_source == "side" and pm.thickness_mm == 45.0
+
+
+def test_fuse_plant_withholds_the_thickness_of_two_views_more_than_half_apart():
+    front = ViewMeasurement("p1", "front", diameter_mm=200.0, diameter_u_mm=2.0)
+    far = ViewMeasurement("p1", "side", diameter_mm=90.0, diameter_u_mm=5.0, thickness_mm=20.0, thickness_u_mm=3.0)
+    assert fuse_plant([front, far], fuse="front").thickness_mm == 20.0  # off by default
+    pm = fuse_plant([front, far], fuse="front", withhold_far_apart=0.5)  # 110 mm apart, more than 100
+    assert math.isnan(pm.thickness_mm) and math.isnan(pm.thickness_u_mm)
+    assert pm.flags.split(";") == ["views_disagree", "thickness_withheld_views_far_apart"]
+    assert (pm.diameter_mm, pm.diameter_source) == (200.0, "front")  # the diameter as without the setting
+    # either way round: a side view far larger too; views that disagree by less keep it
+    wide = ViewMeasurement("p1", "side", diameter_mm=310.0, diameter_u_mm=5.0, thickness_mm=45.0)
+    assert math.isnan(fuse_plant([front, wide], fuse="front", withhold_far_apart=0.5).thickness_mm)
+    apart = ViewMeasurement("p1", "side", diameter_mm=140.0, diameter_u_mm=5.0, thickness_mm=30.0)
+    pm = fuse_plant([front, apart], fuse="front", withhold_far_apart=0.5)
+    assert pm.thickness_mm == 30.0 and "views_disagree" in pm.flags
+    with pytest.raises(ValidationError, match="withhold_far_apart"):
+        fuse_plant([front, far], withhold_far_apart=0.0)

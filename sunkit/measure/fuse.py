@@ -33,7 +33,7 @@ def fuse_plant(
     views: list[ViewMeasurement], *, fuse: str = "mean", plant_id: str | None = None, occluded_gap: float = 0.15,
     min_front_arc: float = 0.5, disagree_k: float = 3.0, disagree_floor: float = 0.12,
     disagree_rule: str = "front_unless_elongated", min_front_axis_ratio: float = 0.8,
-    withhold_ambiguous: bool = False, withhold_larger_side: bool = False,
+    withhold_ambiguous: bool = False, withhold_larger_side: bool = False, withhold_far_apart: float | None = None,
 ) -> PlantMeasurement:
     """Fuse the view measurements of one plant.
 
@@ -109,6 +109,12 @@ def fuse_plant(
         thickness is withheld: ``thickness_mm`` and ``thickness_u_mm`` NaN, flag
         ``thickness_withheld_side_larger``. Off by default (``benchmarks/field.md``, "A side view
         larger than its front").
+    withhold_far_apart : float or None, keyword-only
+        When the two views disagree (``views_disagree``) and their diameters lie more than this
+        fraction of the front view's diameter apart, one of them has measured another head, and the
+        side view's thickness cannot be told to be the plant's: it is withheld (``thickness_mm`` and
+        ``thickness_u_mm`` NaN, flag ``thickness_withheld_views_far_apart``). None: never
+        (``benchmarks/field.md``, "Two views more than half apart").
 
     Returns
     -------
@@ -127,6 +133,8 @@ def fuse_plant(
         raise ValidationError(f"fuse_plant: min_front_arc must be a fraction in [0, 1], got {min_front_arc}")
     if not 0.0 < min_front_axis_ratio <= 1.0:
         raise ValidationError(f"fuse_plant: min_front_axis_ratio must be in (0, 1], got {min_front_axis_ratio}")
+    if withhold_far_apart is not None and not withhold_far_apart > 0:
+        raise ValidationError(f"fuse_plant: withhold_far_apart must be a fraction > 0 or None, got {withhold_far_apart}")
     if disagree_rule not in DISAGREE_RULES:
         raise ValidationError(f"fuse_plant: disagree_rule must be one of {DISAGREE_RULES}, got {disagree_rule!r}")
     if not disagree_k > 0 or not disagree_floor >= 0:
@@ -175,6 +183,10 @@ def fuse_plant(
                 and math.isfinite(thick)):
             thick, u_thick = float("nan"), float("nan")
             extra_flags.append("thickness_withheld_side_larger")
+        if (withhold_far_apart is not None and "views_disagree" in extra_flags and math.isfinite(thick)
+                and abs(d_side - d_front) > withhold_far_apart * d_front):
+            thick, u_thick = float("nan"), float("nan")
+            extra_flags.append("thickness_withheld_views_far_apart")
     diff = d_side - d_front if (math.isfinite(d_side) and math.isfinite(d_front)) else float("nan")
     pct = 100.0 * diff / d_front if math.isfinite(diff) and d_front > 0 else float("nan")
     flags = ";".join([f"{v.view}:{f}" for v in views for f in v.flags.split(";") if f] + extra_flags)
