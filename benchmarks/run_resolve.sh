@@ -9,9 +9,10 @@
 # without S, cand resumed with it; runs under $RUNS/s), s-compare writes its tables.
 # Then candidate F, no thickness from two views more than half apart ("Two views more than half
 # apart: whose thickness is it?"): f-sets-field and f-sets-default render its sets, f-score measures
-# them once (model and label masks; runs under $RUNS/f), f-judge fuses their views both ways.
+# them once (model and label masks; runs under $RUNS/f), f-judge fuses their views both ways; f-cards
+# does both for the two benchmark cards, once, after F was adopted.
 # Usage: benchmarks/run_resolve.sh sets|score|compare|cards|s-sets-field|s-sets-default|s-score|s-compare|
-#        f-sets-field|f-sets-default|f-score|f-judge
+#        f-sets-field|f-sets-default|f-score|f-judge|f-cards
 #        (runs under $RUNS, default runs/resolve; score, s-score and f-score score the sets in $SETS,
 #        default all eight)
 set -euo pipefail
@@ -22,8 +23,8 @@ FIELD="field_tune38 field_tune39 field_tune40 field_tune41"
 DEFAULT="default_tune32 default_tune33 default_tune34 default_tune35"
 S_FIELD="field_tune42 field_tune43 field_tune44 field_tune45"
 S_DEFAULT="default_tune36 default_tune37 default_tune38 default_tune39"
-F_FIELD="field_tune46 field_tune47 field_tune48 field_tune49"
-F_DEFAULT="default_tune40 default_tune41 default_tune42 default_tune43"
+F_FIELD=${F_FIELD:-field_tune46 field_tune47 field_tune48 field_tune49}
+F_DEFAULT=${F_DEFAULT:-default_tune40 default_tune41 default_tune42 default_tune43}
 score() {  # score NAME_OFF NAME_ON SET...: SET scored without --NAME, then that run resumed with it
   local off=$1 on=$2 s
   shift 2
@@ -67,6 +68,9 @@ case "$1" in
     for s in ${SETS:-$F_FIELD $F_DEFAULT}; do
       $PY benchmarks/eval_field.py "data/$s" --out "$RUNS/f/$s" --masks model labels --targets central --threads 1
     done ;;
+  f-cards)
+    SETS="field_benchmark benchmark" benchmarks/run_resolve.sh f-score
+    F_FIELD=field_benchmark F_DEFAULT=benchmark KIND_SUFFIX=_card benchmarks/run_resolve.sh f-judge ;;
   f-judge)  # each group's views fused without and with F (refuse.py), model and label masks
     for kind in field default; do
       [ $kind = field ] && sets=$F_FIELD || sets=$F_DEFAULT
@@ -74,7 +78,7 @@ case "$1" in
         args=()
         for s in $sets; do args+=("$RUNS/f/$s/$masks" "data/$s/truth.csv"); done
         $PY benchmarks/refuse.py "${args[@]}" --withhold-far-apart 0.5 \
-          > "benchmarks/results/field/far_apart_${masks%_central}_$kind.md"
+          > "benchmarks/results/field/far_apart${KIND_SUFFIX:-}_${masks%_central}_$kind.md"
       done
     done ;;
 esac

@@ -87,8 +87,8 @@ def test_fuse_plant_withholds_the_thickness_of_a_side_view_larger_than_its_front
 def test_fuse_plant_withholds_the_thickness_of_two_views_more_than_half_apart():
     front = ViewMeasurement("p1", "front", diameter_mm=200.0, diameter_u_mm=2.0)
     far = ViewMeasurement("p1", "side", diameter_mm=90.0, diameter_u_mm=5.0, thickness_mm=20.0, thickness_u_mm=3.0)
-    assert fuse_plant([front, far], fuse="front").thickness_mm == 20.0  # off by default
-    pm = fuse_plant([front, far], fuse="front", withhold_far_apart=0.5)  # 110 mm apart, more than 100
+    assert fuse_plant([front, far], fuse="front", withhold_far_apart=None).thickness_mm == 20.0  # None: kept
+    pm = fuse_plant([front, far], fuse="front")  # 110 mm apart, more than the default half of 200
     assert math.isnan(pm.thickness_mm) and math.isnan(pm.thickness_u_mm)
     assert pm.flags.split(";") == ["views_disagree", "thickness_withheld_views_far_apart"]
     assert (pm.diameter_mm, pm.diameter_source) == (200.0, "front")  # the diameter as without the setting

@@ -33,7 +33,7 @@ def fuse_plant(
     views: list[ViewMeasurement], *, fuse: str = "mean", plant_id: str | None = None, occluded_gap: float = 0.15,
     min_front_arc: float = 0.5, disagree_k: float = 3.0, disagree_floor: float = 0.12,
     disagree_rule: str = "front_unless_elongated", min_front_axis_ratio: float = 0.8,
-    withhold_ambiguous: bool = False, withhold_larger_side: bool = False, withhold_far_apart: float | None = None,
+    withhold_ambiguous: bool = False, withhold_larger_side: bool = False, withhold_far_apart: float | None = 0.5,
 ) -> PlantMeasurement:
     """Fuse the view measurements of one plant.
 
@@ -113,8 +113,9 @@ def fuse_plant(
         When the two views disagree (``views_disagree``) and their diameters lie more than this
         fraction of the front view's diameter apart, one of them has measured another head, and the
         side view's thickness cannot be told to be the plant's: it is withheld (``thickness_mm`` and
-        ``thickness_u_mm`` NaN, flag ``thickness_withheld_views_far_apart``). None: never
-        (``benchmarks/field.md``, "Two views more than half apart").
+        ``thickness_u_mm`` NaN, flag ``thickness_withheld_views_far_apart``). Default 0.5, chosen
+        on four field and four default tuning sets (``benchmarks/field.md``, "Two views more than
+        half apart"); None: never.
 
     Returns
     -------
