@@ -93,8 +93,7 @@ FLAG_TEXT = {
     "target_ambiguous": "the image showed several heads and two were about as likely to be the plant measured",
     "target_rechosen": ("the first choice of head disagreed with the plant's other view; the runner-up, which "
                         "agrees with it, was measured instead"),
-    "thickness_withheld_views_far_apart": ("the two views' diameters lie more than half the front's apart: one "
-                                           "of them measured another head, so the side view's thickness is withheld"),
+    "thickness_withheld_views_far_apart": "the views' diameters lie over half apart (one is another head): no thickness",
     "target_by_other_view": ("the image showed two heads about as likely to be the plant; the one whose diameter "
                              "alone agrees with the plant's other view was measured"),
     "edge_crops_median": "the side view was measured once per edge crop; the measurement of median thickness is shown",
