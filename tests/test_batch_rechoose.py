@@ -23,14 +23,10 @@ def _task(row, fp):
                        config=MeasureConfig(), polygons=False, fingerprint=fp)
 
 
-@pytest.fixture()
-def run(tmp_path, monkeypatch):
-    """Three plants: an ambiguous front far from its side (p1), the same not ambiguous (p2), and an
-    ambiguous front that agrees with its side (p3); the runner-up of every front measures 200 mm."""
-    records = [_rec("p1", "front", 120.0, "target_ambiguous"), _rec("p1", "side", 198.0),
-               _rec("p2", "front", 120.0), _rec("p2", "side", 198.0),
-               _rec("p3", "front", 201.0, "target_ambiguous"), _rec("p3", "side", 198.0)]
-    manifest = pd.DataFrame({"row": range(1, 7), "plant_id": [r["plant_id"] for r in records],
+def _stage(tmp_path, monkeypatch, records, runner_up_mm):
+    """A run folder, the manifest of ``records`` and a stand-in measurement: every runner-up measures
+    ``runner_up_mm[0]`` in its own view. Returns the manifest, the fingerprints and the tasks measured."""
+    manifest = pd.DataFrame({"row": range(1, len(records) + 1), "plant_id": [r["plant_id"] for r in records],
                              "view": [r["view"] for r in records]})
     (tmp_path / SHARD_DIR).mkdir()
     calls = []
@@ -38,14 +34,25 @@ def run(tmp_path, monkeypatch):
     def fake_measure(task):
         calls.append(task)
         assert task.runner_up
-        rec = _rec(task.plant_id, "front", runner_up_mm[0])  # the runner-up's own choice: no close call
+        rec = _rec(task.plant_id, task.view, runner_up_mm[0])  # the runner-up's own choice: no close call
         return {"schema": SHARD_SCHEMA, "fingerprint": task.fingerprint, "row": task.row,
-                "plant_id": task.plant_id, "view": "front", "record": rec, "traceback": None,
-                "geometry": {"schema": 1, "view": "front"}}
+                "plant_id": task.plant_id, "view": task.view, "record": rec, "traceback": None,
+                "geometry": {"schema": 1, "view": task.view}}
 
-    runner_up_mm = [200.0]
     monkeypatch.setattr(rechoose, "measure_task", fake_measure)
-    return tmp_path, manifest, records, [f"fp{i}" for i in range(6)], calls, runner_up_mm
+    return manifest, [f"fp{i}" for i in range(len(records))], calls
+
+
+@pytest.fixture()
+def run(tmp_path, monkeypatch):
+    """Three plants: an ambiguous front far from its side (p1), the same not ambiguous (p2), and an
+    ambiguous front that agrees with its side (p3); the runner-up of every front measures 200 mm."""
+    records = [_rec("p1", "front", 120.0, "target_ambiguous"), _rec("p1", "side", 198.0),
+               _rec("p2", "front", 120.0), _rec("p2", "side", 198.0),
+               _rec("p3", "front", 201.0, "target_ambiguous"), _rec("p3", "side", 198.0)]
+    runner_up_mm = [200.0]
+    manifest, fps, calls = _stage(tmp_path, monkeypatch, records, runner_up_mm)
+    return tmp_path, manifest, records, fps, calls, runner_up_mm
 
 
 def test_a_runner_up_that_agrees_with_the_side_replaces_the_ambiguous_front(run):
@@ -74,19 +81,7 @@ def test_the_side_step_measures_an_ambiguous_side_that_disagrees_with_the_front(
     records = [_rec("p1", "front", 200.0), _rec("p1", "side", 120.0, "target_ambiguous"),
                _rec("p2", "front", 200.0), _rec("p2", "side", 120.0),  # disagrees, but no close call
                _rec("p3", "front", 120.0, "target_ambiguous"), _rec("p3", "side", 199.0, "target_ambiguous")]
-    manifest = pd.DataFrame({"row": range(1, 7), "plant_id": [r["plant_id"] for r in records],
-                             "view": [r["view"] for r in records]})
-    (tmp_path / SHARD_DIR).mkdir()
-    calls = []
-
-    def fake_measure(task):
-        calls.append(task)
-        rec = _rec(task.plant_id, task.view, 199.0)
-        return {"schema": SHARD_SCHEMA, "fingerprint": task.fingerprint, "row": task.row,
-                "plant_id": task.plant_id, "view": task.view, "record": rec, "traceback": None, "geometry": None}
-
-    monkeypatch.setattr(rechoose, "measure_task", fake_measure)
-    fps = [f"fp{i}" for i in range(6)]
+    manifest, fps, calls = _stage(tmp_path, monkeypatch, records, [199.0])
     got = rechoose.rechoose_ambiguous(tmp_path, manifest, records, fps, _task, fuse="front", view="side")
     # p3's side disagrees with its front too, but only sides are measured again: p1's and p3's
     assert [(t.plant_id, t.view, t.runner_up) for t in calls] == [("p1", "side", True), ("p3", "side", True)]
