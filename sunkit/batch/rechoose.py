@@ -55,14 +55,25 @@ def _flags(record: Mapping[str, Any]) -> list[str]:
     return [f for f in str(record.get("flags") or "").split(";") if f]
 
 
-def _disagree(record: Mapping[str, Any], others: Sequence[Mapping[str, Any]], fuse: str) -> bool:
-    """Whether a record's diameter disagrees with the plant's records of the other view (the fusion's test)."""
+def _views_disagree(record: Mapping[str, Any], others: Sequence[Mapping[str, Any]], fuse: str) -> bool | None:
+    """Whether a record's diameter disagrees with the plant's records of the other view (the fusion's
+    test, ``views_disagree``); None when the fusion cannot fuse them."""
     views = [ViewMeasurement.from_dict(r) for r in [record, *others]]
     try:
         plant = measure.fuse_plant(views, fuse=fuse)
     except SunkitError:
-        return False
+        return None
     return "views_disagree" in plant.flags.split(";")
+
+
+def _disagree(record: Mapping[str, Any], others: Sequence[Mapping[str, Any]], fuse: str) -> bool:
+    """The views disagree by the fusion's test (a plant it cannot fuse does not)."""
+    return _views_disagree(record, others, fuse) is True
+
+
+def _agrees(record: Mapping[str, Any], others: Sequence[Mapping[str, Any]], fuse: str) -> bool:
+    """The views agree by the fusion's test (a plant it cannot fuse does not)."""
+    return _views_disagree(record, others, fuse) is False
 
 
 def _candidates(records: Sequence[Mapping[str, Any]], view: str) -> dict[int, list[Mapping[str, Any]]]:
@@ -205,14 +216,3 @@ def resolve_indistinct(
     if todo:
         logger.info("views that failed as indistinct beside a measured view: %d; settled by it: %d", len(todo), taken)
     return records
-
-
-def _agrees(record: Mapping[str, Any], others: Sequence[Mapping[str, Any]], fuse: str) -> bool:
-    """Whether a plant's views, ``record`` among ``others``, fuse without ``views_disagree`` (the
-    fusion's test); a plant the fusion cannot fuse does not agree."""
-    views = [ViewMeasurement.from_dict(r) for r in [record, *others]]
-    try:
-        plant = measure.fuse_plant(views, fuse=fuse)
-    except SunkitError:
-        return False
-    return "views_disagree" not in plant.flags.split(";")
